@@ -1,0 +1,14 @@
+add_library(radalign_core
+  src/crlb.cc
+  src/fit.cc
+  src/frames.cc
+  src/monte_carlo.cc
+  src/random.cc
+  src/scenario.cc
+  src/tracker.cc)
+add_library(radalign::core ALIAS radalign_core)
+target_include_directories(radalign_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_compile_features(radalign_core PUBLIC cxx_std_20)
+target_link_libraries(radalign_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE NLopt::nlopt Threads::Threads radalign::warnings)

@@ -1,0 +1,298 @@
+#include "radalign/core/fit.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <nlopt.hpp>
+#include <numbers>
+#include <vector>
+
+namespace radalign::core {
+
+void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
+                             const Mat3& reference_rotation, double weight) {
+  const Vec3 e = reference_rotation * antenna_m - reference_m;
+  scatter.noalias() += weight * antenna_m * antenna_m.transpose();
+  cross_error.noalias() += weight * e * antenna_m.transpose();
+  objective_m2 += weight * e.squaredNorm();
+  weight_sum += weight;
+  ++samples;
+}
+
+void AlignmentReduction::Merge(const AlignmentReduction& other) {
+  scatter += other.scatter;
+  cross_error += other.cross_error;
+  objective_m2 += other.objective_m2;
+  weight_sum += other.weight_sum;
+  samples += other.samples;
+}
+
+AlignmentReduction AlignmentReduction::About(const Mat3& from_rotation,
+                                             const Mat3& to_rotation) const {
+  // With D = W2 - W: e2 = e + D a, so E2 = E + D S and J2 = J + 2 tr(D^T E) + tr(D^T D S).
+  const Mat3 d = to_rotation - from_rotation;
+  AlignmentReduction out = *this;
+  out.cross_error = cross_error + d * scatter;
+  out.objective_m2 = objective_m2 + 2.0 * (d.cwiseProduct(cross_error)).sum() +
+                     ((d * scatter).cwiseProduct(d)).sum();
+  return out;
+}
+
+ReducedObjective::ReducedObjective(const Orientation& nominal, const AlignmentReduction& about_w0,
+                                   const Mat3& w0)
+    : nominal_(nominal), reduction_(about_w0), w0_(w0) {}
+
+double ReducedObjective::operator()(const AngleBias& theta) const {
+  const Mat3 d = SiteToAntenna(WithBias(nominal_, theta)).transpose() - w0_;
+  return reduction_.objective_m2 + 2.0 * (d.cwiseProduct(reduction_.cross_error)).sum() +
+         ((d * reduction_.scatter).cwiseProduct(d)).sum();
+}
+
+double WrapAngle(double rad) {
+  constexpr double kTwoPi = 2.0 * std::numbers::pi;
+  double w = std::remainder(rad, kTwoPi);  // in [-pi, pi]
+  if (w <= -std::numbers::pi) w += kTwoPi;
+  return w;
+}
+
+Vec3 PlatformAnglesFromMatrix(const Mat3& g) {
+  const double tau = std::asin(std::clamp(g(1, 2), -1.0, 1.0));
+  const double epsilon = std::atan2(-g(1, 0), g(1, 1));
+  const double beta = std::atan2(g(0, 2), g(2, 2));
+  return {epsilon, tau, beta};
+}
+
+AngleBias ClosedFormBias(const Orientation& nominal, const AlignmentReduction& about_nominal) {
+  const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
+  // E = W S - M about W, so the attitude profile matrix M = sum w b a^T follows without a data
+  // pass.
+  const Mat3 m = w_nominal * about_nominal.scatter - about_nominal.cross_error;
+  const Eigen::JacobiSVD<Mat3> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Mat3 u = svd.matrixU();
+  const Mat3 v = svd.matrixV();
+  const double sign = (u * v.transpose()).determinant() < 0.0 ? -1.0 : 1.0;
+  const Mat3 w = u * Eigen::Vector3d(1.0, 1.0, sign).asDiagonal() * v.transpose();  // best A^T
+  const Mat3 g = EpsilonMatrix(nominal.epsilon_a_rad).transpose() * w.transpose();
+  const Vec3 angles = PlatformAnglesFromMatrix(g);
+  return {WrapAngle(angles[0] - nominal.epsilon_rad), WrapAngle(angles[1] - nominal.tau_rad),
+          WrapAngle(angles[2] - nominal.beta_a_rad)};
+}
+
+Mat3 NormalMatrix(const Orientation& nominal, const AngleBias& theta, const Mat3& scatter) {
+  // Residual r = A^T a - b, so dr/dtheta_i = dA_i^T a and N_ij = sum a^T dA_i dA_j^T a.
+  const std::array<Mat3, 3> da = SiteToAntennaDerivatives(WithBias(nominal, theta));
+  Mat3 n;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = i; j < 3; ++j) {
+      n(i, j) = n(j, i) = (da[i] * da[j].transpose() * scatter).trace();
+    }
+  }
+  return n;
+}
+
+namespace {
+
+std::string ResultName(nlopt::result r) {
+  switch (r) {
+    case nlopt::SUCCESS:
+      return "SUCCESS";
+    case nlopt::STOPVAL_REACHED:
+      return "STOPVAL_REACHED";
+    case nlopt::FTOL_REACHED:
+      return "FTOL_REACHED";
+    case nlopt::XTOL_REACHED:
+      return "XTOL_REACHED";
+    case nlopt::MAXEVAL_REACHED:
+      return "MAXEVAL_REACHED";
+    case nlopt::MAXTIME_REACHED:
+      return "MAXTIME_REACHED";
+    default:
+      return "FAILURE";
+  }
+}
+
+struct NelderMeadData {
+  const ReducedObjective* objective;
+  int evaluations = 0;
+};
+
+double NelderMeadObjective(const std::vector<double>& x, std::vector<double>& /*grad*/,
+                           void* data) {
+  auto* d = static_cast<NelderMeadData*>(data);
+  ++d->evaluations;
+  return (*d->objective)(AngleBias(x[0], x[1], x[2]));
+}
+
+// sigma^2 N^-1 with sigma^2 = J / (3n - 3): three residual components a sample, three parameters.
+Mat3 GaussNewtonCovariance(const Mat3& normal, double objective_m2, std::int64_t samples) {
+  const double dof = 3.0 * static_cast<double>(samples) - 3.0;
+  const double sigma2 = std::max(objective_m2, 0.0) / dof;
+  return sigma2 * normal.ldlt().solve(Mat3::Identity());
+}
+
+}  // namespace
+
+StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
+                                   const AlignmentReduction& about_nominal,
+                                   const FitOptions& options) {
+  if (about_nominal.samples == 0) return Status::InvalidArgument("no samples");
+  if (about_nominal.samples < 3) {
+    return Status::FailedPrecondition("fewer than 3 usable samples (" +
+                                      std::to_string(about_nominal.samples) + ")");
+  }
+  if (!about_nominal.scatter.allFinite() || !about_nominal.cross_error.allFinite() ||
+      !std::isfinite(about_nominal.objective_m2)) {
+    return Status::InvalidArgument("non-finite values in the samples");
+  }
+  FitSolution out;
+  const AngleBias closed_form = ClosedFormBias(nominal, about_nominal);
+
+  const Mat3 normal = NormalMatrix(nominal, closed_form, about_nominal.scatter);
+  const Eigen::SelfAdjointEigenSolver<Mat3> eig(normal, Eigen::EigenvaluesOnly);
+  const double lambda_min = eig.eigenvalues()[0], lambda_max = eig.eigenvalues()[2];
+  if (!(lambda_min > options.min_inverse_condition * lambda_max)) {
+    char buf[200];
+    std::snprintf(
+        buf, sizeof buf,
+        "degenerate geometry: the normal matrix is singular (eigenvalues %.3g .. %.3g m^2); "
+        "the samples do not fix all three angles (e.g. all along one line of sight)",
+        lambda_min, lambda_max);
+    return Status::FailedPrecondition(buf);
+  }
+  out.condition_number = lambda_max / lambda_min;
+
+  const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
+  const Mat3 w0 = SiteToAntenna(WithBias(nominal, closed_form)).transpose();
+  const ReducedObjective objective(nominal, about_nominal.About(w_nominal, w0), w0);
+
+  if (options.solver == Solver::kClosedForm) {
+    out.bias = closed_form;
+    out.termination = "CLOSED_FORM";
+  } else {
+    nlopt::opt opt(nlopt::LN_NELDERMEAD, 3);
+    NelderMeadData data{&objective};
+    opt.set_min_objective(NelderMeadObjective, &data);
+    opt.set_initial_step(options.initial_step_rad);
+    opt.set_xtol_abs(options.x_tolerance_rad);
+    opt.set_ftol_rel(options.f_tolerance_rel);
+    opt.set_maxeval(options.max_evaluations);
+    std::vector<double> x(3, 0.0);  // start at the nominal angles, as the paper
+    double f = 0.0;
+    try {
+      out.termination = ResultName(opt.optimize(x, f));
+    } catch (const nlopt::roundoff_limited&) {
+      out.termination = "ROUNDOFF_LIMITED";  // x holds the best point found
+    } catch (const std::exception& e) {
+      return Status::Internal(std::string("Nelder-Mead failed: ") + e.what());
+    }
+    out.bias = AngleBias(x[0], x[1], x[2]);
+    out.evaluations = data.evaluations;
+  }
+  out.objective_m2 = objective(out.bias);
+  out.covariance = GaussNewtonCovariance(NormalMatrix(nominal, out.bias, about_nominal.scatter),
+                                         out.objective_m2, about_nominal.samples);
+  return out;
+}
+
+namespace {
+
+std::string SamplePath(std::size_t track, std::size_t sample) {
+  return "tracks[" + std::to_string(track) + "].samples[" + std::to_string(sample) + "]";
+}
+
+Status CheckTracks(const std::vector<FitTrack>& tracks) {
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const FitTrack& t = tracks[i];
+    if (t.reference_m.size() != t.radar.size()) {
+      return Status::InvalidArgument(
+          "tracks[" + std::to_string(i) + "]: " + std::to_string(t.radar.size()) +
+          " radar samples but " + std::to_string(t.reference_m.size()) + " reference positions");
+    }
+    if (!t.time_s.empty() && t.time_s.size() != t.radar.size()) {
+      return Status::InvalidArgument("tracks[" + std::to_string(i) +
+                                     "]: " + std::to_string(t.time_s.size()) + " times but " +
+                                     std::to_string(t.radar.size()) + " samples");
+    }
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      if (const Status s = CheckBiconic(t.radar[k]); !s.ok()) {
+        return Status::InvalidArgument(SamplePath(i, k) + ": " + s.message());
+      }
+      if (!t.reference_m[k].allFinite()) {
+        return Status::InvalidArgument(SamplePath(i, k) + ": non-finite reference position");
+      }
+    }
+  }
+  return Status::Ok();
+}
+
+double Rms(double sum_squares, std::int64_t n) {
+  return n > 0 ? std::sqrt(sum_squares / static_cast<double>(n)) : 0.0;
+}
+
+}  // namespace
+
+StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
+                                  const FitOptions& options, bool include_residuals) {
+  if (const Status s = CheckTracks(tracks); !s.ok()) return s;
+  const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
+
+  AlignmentReduction reduction;
+  for (const FitTrack& t : tracks) {
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      reduction.Add(BiconicToAntenna(t.radar[k]), t.reference_m[k], w_nominal);
+    }
+  }
+  StatusOr<FitSolution> solved = SolveReduced(nominal, reduction, options);
+  if (!solved.ok()) return solved.status();
+
+  FitSummary out;
+  out.solution = std::move(solved).value();
+  out.corrected = WithBias(nominal, out.solution.bias);
+  const Mat3 w_hat = SiteToAntenna(out.corrected).transpose();
+
+  // Residuals sample by sample: exact, where the reduced objective is only exact up to rounding.
+  double before_total = 0.0, after_total = 0.0;
+  out.tracks.reserve(tracks.size());
+  for (const FitTrack& t : tracks) {
+    TrackResidual r;
+    r.target_id = t.target_id;
+    r.samples = static_cast<std::int64_t>(t.radar.size());
+    if (include_residuals) r.residual_m.reserve(t.radar.size());
+    double before = 0.0, after = 0.0;
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      const Vec3 a = BiconicToAntenna(t.radar[k]);
+      const Vec3 e_after = w_hat * a - t.reference_m[k];
+      before += (w_nominal * a - t.reference_m[k]).squaredNorm();
+      after += e_after.squaredNorm();
+      if (include_residuals) r.residual_m.push_back(e_after);
+    }
+    r.rms_before_m = Rms(before, r.samples);
+    r.rms_after_m = Rms(after, r.samples);
+    before_total += before;
+    after_total += after;
+    out.tracks.push_back(std::move(r));
+  }
+  out.samples = reduction.samples;
+  out.rms_before_m = Rms(before_total, out.samples);
+  out.rms_after_m = Rms(after_total, out.samples);
+  out.solution.objective_m2 = after_total;
+  out.solution.covariance = GaussNewtonCovariance(
+      NormalMatrix(nominal, out.solution.bias, reduction.scatter), after_total, out.samples);
+  out.bias_stddev = out.solution.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
+
+  char buf[256];
+  const bool closed = options.solver == Solver::kClosedForm;
+  std::snprintf(
+      buf, sizeof buf, "%s: %s%s; RMS %.3f m -> %.3f m over %lld samples; condition %.3g",
+      closed ? "closed form (Wahba/SVD)" : "Nelder-Mead", out.solution.termination.c_str(),
+      closed ? "" : (" after " + std::to_string(out.solution.evaluations) + " evaluations").c_str(),
+      out.rms_before_m, out.rms_after_m, static_cast<long long>(out.samples),
+      out.solution.condition_number);
+  out.message = buf;
+  return out;
+}
+
+}  // namespace radalign::core

@@ -1,0 +1,263 @@
+#include "radalign/core/fit.h"
+
+#include <gtest/gtest.h>
+
+#include "radalign/core/random.h"
+#include "radalign/core/scenario.h"
+#include "vectors.h"
+
+namespace radalign::core {
+namespace {
+
+constexpr double kNoiselessTol_arcsec = 1e-3;  // vectors/README.md
+constexpr double kNoisyTol_arcsec = 1e-2;      // vectors/README.md
+constexpr double kReducedRelTol = 1e-12;       // the bound for the one-pass objective
+constexpr double kResidualRelTol = 1e-9;
+
+double MaxArcsec(const AngleBias& a, const AngleBias& b) {
+  return (a - b).cwiseAbs().maxCoeff() * kArcsecPerRad;
+}
+
+AngleBias ArcsecVector(const google::protobuf::Value& v, const std::string& key) {
+  return AngleBias(testing::Vec3Of(v, key)) / kArcsecPerRad;
+}
+
+double DirectObjective(const Orientation& nominal, const std::vector<FitTrack>& tracks,
+                       const AngleBias& theta) {
+  const Mat3 w = SiteToAntenna(WithBias(nominal, theta)).transpose();
+  double sum = 0.0;
+  for (const FitTrack& t : tracks) {
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      sum += (w * BiconicToAntenna(t.radar[k]) - t.reference_m[k]).squaredNorm();
+    }
+  }
+  return sum;
+}
+
+AlignmentReduction Reduce(const Orientation& nominal, const std::vector<FitTrack>& tracks) {
+  const Mat3 w = SiteToAntenna(nominal).transpose();
+  AlignmentReduction r;
+  for (const FitTrack& t : tracks) {
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      r.Add(BiconicToAntenna(t.radar[k]), t.reference_m[k], w);
+    }
+  }
+  return r;
+}
+
+FitOptions WithSolver(Solver s) {
+  FitOptions o;
+  o.solver = s;
+  return o;
+}
+
+TEST(Fit, ReducedObjectiveEqualsDirectSum) {
+  for (const char* name : {"fit_noisy_raw.json", "fit_noiseless.json"}) {
+    const testing::FitCase c = testing::LoadFitCase(name);
+    const AlignmentReduction about_nominal = Reduce(c.nominal, c.tracks);
+    const Mat3 w_nominal = SiteToAntenna(c.nominal).transpose();
+    const AngleBias expected = testing::BiasOf(testing::Field(c.expected(), "biasRad"));
+    Rng rng(5);
+    std::vector<AngleBias> points = {AngleBias::Zero(), expected};
+    for (int i = 0; i < 10; ++i) {
+      points.push_back(expected + 1e-3 * AngleBias(rng.Normal(), rng.Normal(), rng.Normal()));
+    }
+    // Expanded about the nominal rotation and about the closed-form optimum.
+    const Mat3 w_opt = SiteToAntenna(WithBias(c.nominal, expected)).transpose();
+    const ReducedObjective about_nom(c.nominal, about_nominal, w_nominal);
+    const ReducedObjective about_opt(c.nominal, about_nominal.About(w_nominal, w_opt), w_opt);
+    for (const AngleBias& theta : points) {
+      const double direct = DirectObjective(c.nominal, c.tracks, theta);
+      if (direct < 1e-6) {
+        // Noiseless optimum: J is pure rounding there; check absolutely.
+        EXPECT_LT(std::abs(about_opt(theta)), 1e-6) << name;
+        continue;
+      }
+      EXPECT_NEAR(about_opt(theta), direct, kReducedRelTol * direct) << name;
+      EXPECT_NEAR(about_nom(theta), direct, kReducedRelTol * direct) << name;
+    }
+  }
+}
+
+TEST(Fit, NoiselessVectorRecoveredByBothSolvers) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noiseless.json");
+  const AngleBias truth = ArcsecVector(c.expected(), "trueBiasArcsec");
+  for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
+    const StatusOr<FitSummary> fit = FitAlignment(c.nominal, c.tracks, WithSolver(s), false);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    EXPECT_LT(MaxArcsec(fit->solution.bias, truth), kNoiselessTol_arcsec)
+        << "solver " << static_cast<int>(s) << ": " << fit->message;
+    EXPECT_LT(fit->rms_after_m, 1e-6);
+    EXPECT_NEAR(fit->rms_before_m, testing::Number(c.expected(), "rmsBeforeM"),
+                kResidualRelTol * fit->rms_before_m);
+    EXPECT_EQ(fit->samples, static_cast<std::int64_t>(testing::Number(c.expected(), "samples")));
+  }
+}
+
+TEST(Fit, NoisyVectorReachesTheGlobalOptimum) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
+  const AngleBias expected = testing::BiasOf(testing::Field(c.expected(), "biasRad"));
+  for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
+    const StatusOr<FitSummary> fit = FitAlignment(c.nominal, c.tracks, WithSolver(s), true);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    EXPECT_LT(MaxArcsec(fit->solution.bias, expected), kNoisyTol_arcsec) << fit->message;
+    EXPECT_NEAR(fit->rms_before_m, testing::Number(c.expected(), "rmsBeforeM"),
+                kResidualRelTol * fit->rms_before_m);
+    EXPECT_NEAR(fit->rms_after_m, testing::Number(c.expected(), "rmsAfterM"),
+                kResidualRelTol * fit->rms_after_m);
+    const double objective = testing::Number(c.expected(), "objectiveAtOptimumM2");
+    EXPECT_NEAR(fit->solution.objective_m2, objective, 1e-9 * objective);
+    ASSERT_EQ(fit->tracks.size(), 4u);
+    EXPECT_EQ(fit->tracks[2].residual_m.size(), c.tracks[2].radar.size());
+    if (s == Solver::kNelderMead) {
+      EXPECT_GT(fit->solution.evaluations, 50);
+      EXPECT_LT(fit->solution.evaluations, 2000);
+    }
+  }
+}
+
+TEST(Fit, NelderMeadAgreesWithClosedFormOnRandomGeometries) {
+  Rng rng(21);
+  for (int trial = 0; trial < 20; ++trial) {
+    Scenario s;
+    // Azimuths across the wrap at +-180 deg as well as near 0.
+    s.nominal = {rng.Uniform(-0.01, 0.01), rng.Uniform(-0.01, 0.01), rng.Uniform(-3.14, 3.14),
+                 rng.Uniform(0.0, 0.4)};
+    s.true_bias = AngleBias(rng.Uniform(-1, 1), rng.Uniform(-1, 1), rng.Uniform(-3, 3)) * 1e-3;
+    s.duration_s = 20.0;
+    s.targets = DrawTargets(3, s.nominal, s.duration_s, 100 + trial);
+    ASSERT_EQ(s.targets.size(), 3u);
+    Rng noise(trial);
+    const auto series = SimulateMeasurements(s, trial % 2 == 0 ? &noise : nullptr);
+    ASSERT_TRUE(series.ok()) << series.status().message();
+    std::vector<FitTrack> tracks;
+    for (const TargetSeries& t : *series)
+      tracks.push_back({"", t.time_s, t.measured, t.truth_site_m});
+    const auto nm = FitAlignment(s.nominal, tracks, WithSolver(Solver::kNelderMead), false);
+    const auto cf = FitAlignment(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
+    ASSERT_TRUE(nm.ok() && cf.ok());
+    EXPECT_LT(MaxArcsec(nm->solution.bias, cf->solution.bias), kNoisyTol_arcsec)
+        << "trial " << trial << ": " << nm->message;
+    if (trial % 2 == 1) {  // noiseless: both recover the truth
+      EXPECT_LT(MaxArcsec(cf->solution.bias, s.true_bias), kNoiselessTol_arcsec);
+      EXPECT_LT(MaxArcsec(nm->solution.bias, s.true_bias), kNoiselessTol_arcsec);
+    }
+  }
+}
+
+TEST(Fit, NormalMatrixMatchesFiniteDifferenceJacobian) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
+  const AlignmentReduction r = Reduce(c.nominal, c.tracks);
+  const AngleBias theta(3e-4, -2e-4, -2e-3);
+  constexpr double kStep = 1e-7;
+  Mat3 fd_normal = Mat3::Zero();
+  for (const FitTrack& t : c.tracks) {
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      const Vec3 a = BiconicToAntenna(t.radar[k]);
+      Mat3 jac;
+      for (int i = 0; i < 3; ++i) {
+        AngleBias step = AngleBias::Zero();
+        step[i] = kStep;
+        jac.col(i) = (SiteToAntenna(WithBias(c.nominal, theta + step)).transpose() * a -
+                      SiteToAntenna(WithBias(c.nominal, theta - step)).transpose() * a) /
+                     (2 * kStep);
+      }
+      fd_normal += jac.transpose() * jac;
+    }
+  }
+  const Mat3 normal = NormalMatrix(c.nominal, theta, r.scatter);
+  EXPECT_LT((normal - fd_normal).norm(), 1e-6 * normal.norm());
+}
+
+TEST(Fit, ClosedFormWrapsAzimuthAcrossPlusMinusPi) {
+  // Nominal beta_a just below +180 deg, true just past it: the bias must come back small, not ~2
+  // pi.
+  Scenario s;
+  s.nominal = {0.0, 0.0, std::numbers::pi - 1e-4, 0.1};
+  s.true_bias = AngleBias(1e-4, -2e-4, 3e-4);
+  s.duration_s = 10.0;
+  s.targets = DrawTargets(3, s.nominal, s.duration_s, 9);
+  const auto series = SimulateMeasurements(s, nullptr);
+  ASSERT_TRUE(series.ok());
+  std::vector<FitTrack> tracks;
+  for (const TargetSeries& t : *series)
+    tracks.push_back({"", t.time_s, t.measured, t.truth_site_m});
+  const auto fit = FitAlignment(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
+  ASSERT_TRUE(fit.ok());
+  EXPECT_LT(MaxArcsec(fit->solution.bias, s.true_bias), kNoiselessTol_arcsec);
+}
+
+TEST(Fit, WrapAngle) {
+  EXPECT_DOUBLE_EQ(WrapAngle(0.25), 0.25);
+  EXPECT_NEAR(WrapAngle(2 * std::numbers::pi + 0.1), 0.1, 1e-15);
+  EXPECT_NEAR(WrapAngle(-std::numbers::pi), std::numbers::pi, 1e-15);
+  EXPECT_NEAR(WrapAngle(std::numbers::pi), std::numbers::pi, 1e-15);
+}
+
+// --- refusals ---
+
+std::vector<FitTrack> LineOfSightTrack(int samples) {
+  FitTrack t;
+  t.target_id = "radial";
+  for (int k = 0; k < samples; ++k) {
+    t.radar.push_back({40e3 + 100.0 * k, 0.1, 0.05});  // one direction: roll about it is free
+    t.reference_m.push_back(BiconicToSite(Mat3::Identity(), t.radar.back()));
+  }
+  return {t};
+}
+
+TEST(FitRefusal, NoSamples) {
+  const auto fit = FitAlignment({}, {}, {}, false);
+  ASSERT_FALSE(fit.ok());
+  EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(fit.status().message().find("no samples"), std::string::npos);
+}
+
+TEST(FitRefusal, FewerThanThreeSamples) {
+  std::vector<FitTrack> tracks = LineOfSightTrack(2);
+  tracks[0].radar[1].sin_phi_b = -0.2;
+  const auto fit = FitAlignment({}, tracks, {}, false);
+  ASSERT_FALSE(fit.ok());
+  EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(fit.status().message().find("fewer than 3"), std::string::npos);
+}
+
+TEST(FitRefusal, DegenerateGeometry) {
+  for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
+    const auto fit = FitAlignment({}, LineOfSightTrack(50), WithSolver(s), false);
+    ASSERT_FALSE(fit.ok());
+    EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
+    EXPECT_NE(fit.status().message().find("degenerate geometry"), std::string::npos)
+        << fit.status().message();
+  }
+}
+
+TEST(FitRefusal, NonFiniteAndOutOfDomainValuesNameTheSample) {
+  struct Case {
+    std::function<void(FitTrack&)> spoil;
+    std::string expect;
+  };
+  const std::vector<Case> cases = {
+      {[](FitTrack& t) { t.radar[7].range_m = NAN; }, "tracks[0].samples[7]: non-finite"},
+      {[](FitTrack& t) { t.radar[3].range_m = -1.0; }, "tracks[0].samples[3]: range_m must be > 0"},
+      {[](FitTrack& t) {
+         t.radar[4].sin_phi_b = 0.9;
+         t.radar[4].sin_phi_h = 0.9;
+       },
+       "tracks[0].samples[4]: sin_phi_b^2 + sin_phi_h^2 > 1"},
+      {[](FitTrack& t) { t.reference_m[5].x() = INFINITY; },
+       "tracks[0].samples[5]: non-finite reference"},
+      {[](FitTrack& t) { t.reference_m.pop_back(); }, "reference positions"},
+  };
+  for (const Case& c : cases) {
+    std::vector<FitTrack> tracks = LineOfSightTrack(10);
+    c.spoil(tracks[0]);
+    const auto fit = FitAlignment({}, tracks, {}, false);
+    ASSERT_FALSE(fit.ok());
+    EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(fit.status().message().find(c.expect), std::string::npos) << fit.status().message();
+  }
+}
+
+}  // namespace
+}  // namespace radalign::core
