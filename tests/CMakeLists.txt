@@ -16,3 +16,11 @@ radalign_add_test(fit_test fit_test.cc)
 radalign_add_test(crlb_test crlb_test.cc)
 radalign_add_test(tracker_test tracker_test.cc)
 radalign_add_test(monte_carlo_test monte_carlo_test.cc)
+
+# The API layer (server/api) and the `radalign` command line.
+radalign_add_test(api_test api_test.cc)
+target_link_libraries(api_test PRIVATE radalign::api)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+add_test(NAME cli_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
+                 $<TARGET_FILE:radalign> ${RADALIGN_VECTORS_DIR})

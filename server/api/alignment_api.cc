@@ -1,0 +1,583 @@
+#include "api/alignment_api.h"
+
+#include <charconv>
+#include <cmath>
+#include <exception>
+#include <new>
+#include <numbers>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+#include "radalign/core/fit.h"
+#include "radalign/core/frames.h"
+#include "radalign/core/monte_carlo.h"
+#include "radalign/core/scenario.h"
+#include "radalign/core/status.h"
+
+namespace radalign::api {
+namespace {
+
+// Defaults of SimulateRequest's zero fields (alignment.proto comments).
+constexpr std::uint32_t kDefaultRandomTargets = 4;
+constexpr double kDefaultDurationS = 100.0;
+constexpr double kDefaultRateHz = 10.0;
+constexpr std::uint32_t kDefaultRuns = 1;
+// The Kalman filter starts from two-point differencing, so a target needs two samples.
+constexpr double kMinSamplesPerTarget = 2;
+
+constexpr double kRadPerArcsec = std::numbers::pi / 648000.0;  // ALIGNMENT.md: 1" = pi/648000 rad
+constexpr double kRadPerDeg = std::numbers::pi / 180.0;
+
+#define RADALIGN_RETURN_IF_ERROR(expr)       \
+  do {                                       \
+    if (auto error_ = (expr)) return error_; \
+  } while (false)
+
+using MaybeError = std::optional<Error>;
+
+// The shortest text that reads back as the same double; fixed notation in the range people read
+// without exponents (plain shortest would print 600000 as "6e+05").
+std::string Num(double value) {
+  char buffer[400];
+  const double magnitude = std::abs(value);
+  const bool fixed = magnitude == 0.0 || (magnitude >= 1e-4 && magnitude < 1e15);
+  const auto [end, ec] =
+      fixed ? std::to_chars(buffer, buffer + sizeof buffer, value, std::chars_format::fixed)
+            : std::to_chars(buffer, buffer + sizeof buffer, value);
+  return ec == std::errc() ? std::string(buffer, end) : std::to_string(value);
+}
+
+std::string Indexed(std::string_view path, std::size_t index) {
+  return std::string(path) + "[" + std::to_string(index) + "]";
+}
+
+std::string Field(std::string_view parent, std::string_view name) {
+  return parent.empty() ? std::string(name) : std::string(parent) + "." + std::string(name);
+}
+
+Error Invalid(std::string_view path, std::string_view reason) {
+  return InvalidArgument(std::string(path) + ": " + std::string(reason));
+}
+
+MaybeError CheckFinite(std::string_view path, double value) {
+  if (std::isfinite(value)) return std::nullopt;
+  return Invalid(path, "must be finite, got " + Num(value));
+}
+
+// Zero selects the documented default, so only negative and non-finite values are refused.
+MaybeError CheckNonNegative(std::string_view path, double value) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path, value));
+  if (value < 0.0) return Invalid(path, "must be >= 0, got " + Num(value));
+  return std::nullopt;
+}
+
+MaybeError CheckPositive(std::string_view path, double value) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path, value));
+  if (value <= 0.0) return Invalid(path, "must be > 0, got " + Num(value));
+  return std::nullopt;
+}
+
+MaybeError CheckOrientation(std::string_view path, const v1::Orientation& o) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "epsilon_rad"), o.epsilon_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "tau_rad"), o.tau_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "beta_a_rad"), o.beta_a_rad()));
+  return CheckFinite(Field(path, "epsilon_a_rad"), o.epsilon_a_rad());
+}
+
+MaybeError CheckBias(std::string_view path, const v1::Bias& b) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "epsilon_rad"), b.epsilon_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "tau_rad"), b.tau_rad()));
+  return CheckFinite(Field(path, "beta_a_rad"), b.beta_a_rad());
+}
+
+MaybeError CheckSiteVector(std::string_view path, const v1::SiteVector& v) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "north"), v.north()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(Field(path, "up"), v.up()));
+  return CheckFinite(Field(path, "east"), v.east());
+}
+
+MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
+  // Proto3 enums are open: an unknown number survives parsing and must be refused here.
+  if (!v1::Solver_IsValid(o.solver())) {
+    return Invalid(Field(path, "solver"), "unknown value " + std::to_string(o.solver()));
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative(Field(path, "initial_step_rad"), o.initial_step_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative(Field(path, "x_tolerance_rad"), o.x_tolerance_rad()));
+  if (o.max_evaluations() > limits.max_fit_evaluations) {
+    return ResourceExhausted(Field(path, "max_evaluations") + ": " +
+                             std::to_string(o.max_evaluations()) + " is over the limit of " +
+                             std::to_string(limits.max_fit_evaluations));
+  }
+  if (!v1::TrackInput_IsValid(o.input())) {
+    return Invalid(Field(path, "input"), "unknown value " + std::to_string(o.input()));
+  }
+  return std::nullopt;
+}
+
+MaybeError CheckTrackShape(std::size_t index, const v1::Track& track) {
+  const std::string base = Indexed("tracks", index);
+  const int n = track.time_s_size();
+  if (n == 0) return Invalid(Field(base, "time_s"), "empty; a track needs at least one sample");
+  const std::pair<std::string_view, int> columns[] = {
+      {"range_m", track.range_m_size()},     {"sin_phi_b", track.sin_phi_b_size()},
+      {"sin_phi_h", track.sin_phi_h_size()}, {"ref_north_m", track.ref_north_m_size()},
+      {"ref_up_m", track.ref_up_m_size()},   {"ref_east_m", track.ref_east_m_size()},
+  };
+  for (const auto& [name, size] : columns) {
+    if (size != n) {
+      return Invalid(Field(base, name), "length " + std::to_string(size) + ", expected " +
+                                            std::to_string(n) + " (time_s)");
+    }
+  }
+  return std::nullopt;
+}
+
+MaybeError CheckSine(const std::string& path, double value) {
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path, value));
+  if (std::abs(value) > 1.0) return Invalid(path, "|value| > 1");
+  return std::nullopt;
+}
+
+// Sample by sample, so the first bad sample is the one reported.
+MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
+  const std::string base = Indexed("tracks", index);
+  const auto path = [&base](std::string_view column, int k) {
+    return Indexed(Field(base, column), static_cast<std::size_t>(k));
+  };
+  for (int k = 0; k < track.time_s_size(); ++k) {
+    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
+    if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
+      return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +
+                                            Num(track.time_s(k - 1)) + "; times must not decrease");
+    }
+    RADALIGN_RETURN_IF_ERROR(CheckPositive(path("range_m", k), track.range_m(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_b", k), track.sin_phi_b(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_h", k), track.sin_phi_h(k)));
+    const double u = track.sin_phi_b(k);
+    const double v = track.sin_phi_h(k);
+    if (u * u + v * v > 1.0) {
+      return Invalid(path("sin_phi_h", k), "sin_phi_b^2 + sin_phi_h^2 = " + Num(u * u + v * v) +
+                                               " > 1 (outside the biconic domain)");
+    }
+    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_north_m", k), track.ref_north_m(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_up_m", k), track.ref_up_m(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_east_m", k), track.ref_east_m(k)));
+  }
+  return std::nullopt;
+}
+
+ErrorCode FromCore(core::StatusCode code) {
+  switch (code) {
+    case core::StatusCode::kInvalidArgument:
+      return ErrorCode::kInvalidArgument;
+    case core::StatusCode::kFailedPrecondition:
+      return ErrorCode::kFailedPrecondition;
+    case core::StatusCode::kCancelled:
+      return ErrorCode::kCancelled;
+    case core::StatusCode::kOk:  // an error without a code is a defect, not the caller's fault
+    case core::StatusCode::kInternal:
+      break;
+  }
+  return ErrorCode::kInternal;
+}
+
+Error FromCore(const core::Status& status) { return {FromCore(status.code()), status.message()}; }
+
+// Core reports errors as values; this only guards the boundary against allocation failures and
+// defects, so that no exception reaches a transport.
+template <class F>
+auto Guarded(F&& body) -> decltype(body()) {
+  try {
+    return body();
+  } catch (const std::bad_alloc&) {
+    return ResourceExhausted("out of memory");
+  } catch (const std::exception& e) {
+    return Error{ErrorCode::kInternal, std::string("internal error: ") + e.what()};
+  }
+}
+
+// --- proto <-> core -----------------------------------------------------------------------------
+
+core::Orientation ToCore(const v1::Orientation& o) {
+  return {.epsilon_rad = o.epsilon_rad(),
+          .tau_rad = o.tau_rad(),
+          .beta_a_rad = o.beta_a_rad(),
+          .epsilon_a_rad = o.epsilon_a_rad()};
+}
+
+core::AngleBias ToCore(const v1::Bias& b) {
+  return core::AngleBias(b.epsilon_rad(), b.tau_rad(), b.beta_a_rad());
+}
+
+core::Vec3 ToCore(const v1::SiteVector& v) { return core::Vec3(v.north(), v.up(), v.east()); }
+
+core::FitOptions ToCore(const v1::FitOptions& o) {
+  core::FitOptions out;  // its member defaults are the documented defaults of the zero fields
+  out.solver =
+      o.solver() == v1::CLOSED_FORM ? core::Solver::kClosedForm : core::Solver::kNelderMead;
+  if (o.initial_step_rad() > 0.0) out.initial_step_rad = o.initial_step_rad();
+  if (o.x_tolerance_rad() > 0.0) out.x_tolerance_rad = o.x_tolerance_rad();
+  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  return out;
+}
+
+core::FitTrack ToCore(const v1::Track& t) {
+  core::FitTrack out;
+  out.target_id = t.target_id();
+  out.time_s.assign(t.time_s().begin(), t.time_s().end());
+  const int n = t.time_s_size();
+  out.radar.reserve(n);
+  out.reference_m.reserve(n);
+  for (int k = 0; k < n; ++k) {
+    out.radar.push_back(
+        {.range_m = t.range_m(k), .sin_phi_b = t.sin_phi_b(k), .sin_phi_h = t.sin_phi_h(k)});
+    out.reference_m.emplace_back(t.ref_north_m(k), t.ref_up_m(k), t.ref_east_m(k));
+  }
+  return out;
+}
+
+void ToProto(const core::Orientation& o, v1::Orientation* out) {
+  out->set_epsilon_rad(o.epsilon_rad);
+  out->set_tau_rad(o.tau_rad);
+  out->set_beta_a_rad(o.beta_a_rad);
+  out->set_epsilon_a_rad(o.epsilon_a_rad);
+}
+
+void ToProto(const core::AngleBias& b, v1::Bias* out) {
+  out->set_epsilon_rad(b[0]);
+  out->set_tau_rad(b[1]);
+  out->set_beta_a_rad(b[2]);
+}
+
+void ToProto(const core::Vec3& v, v1::SiteVector* out) {
+  out->set_north(v[0]);
+  out->set_up(v[1]);
+  out->set_east(v[2]);
+}
+
+void ToProto(const core::FitTrack& t, v1::Track* out) {
+  out->mutable_time_s()->Add(t.time_s.begin(), t.time_s.end());
+  for (const auto& b : t.radar) {
+    out->add_range_m(b.range_m);
+    out->add_sin_phi_b(b.sin_phi_b);
+    out->add_sin_phi_h(b.sin_phi_h);
+  }
+  for (const auto& r : t.reference_m) {
+    out->add_ref_north_m(r[0]);
+    out->add_ref_up_m(r[1]);
+    out->add_ref_east_m(r[2]);
+  }
+}
+
+v1::FitResponse ToProto(const core::FitSummary& s) {
+  v1::FitResponse out;
+  ToProto(s.solution.bias, out.mutable_bias());
+  ToProto(s.bias_stddev, out.mutable_bias_stddev());
+  ToProto(s.corrected, out.mutable_corrected());
+  out.set_rms_before_m(s.rms_before_m);
+  out.set_rms_after_m(s.rms_after_m);
+  out.set_samples(static_cast<std::uint32_t>(s.samples));
+  out.set_evaluations(static_cast<std::uint32_t>(s.solution.evaluations));
+  out.set_termination(s.solution.termination);
+  out.set_message(s.message);
+  out.set_condition_number(s.solution.condition_number);
+  out.set_objective_m2(s.solution.objective_m2);
+  for (const auto& t : s.tracks) {
+    auto* track = out.add_tracks();
+    track->set_target_id(t.target_id);
+    track->set_samples(static_cast<std::uint32_t>(t.samples));
+    track->set_rms_before_m(t.rms_before_m);
+    track->set_rms_after_m(t.rms_after_m);
+    for (const auto& r : t.residual_m) {
+      track->add_residual_north_m(r[0]);
+      track->add_residual_up_m(r[1]);
+      track->add_residual_east_m(r[2]);
+    }
+  }
+  return out;
+}
+
+std::string TargetId(std::size_t index) {
+  // Appending, not "T" + to_string(): GCC 12 warns falsely on the latter (-Wrestrict, PR 105329).
+  std::string id = "T";
+  id += std::to_string(index + 1);
+  return id;
+}
+
+void ToProto(const std::string& target_id, const core::TargetSeries& series,
+             const core::SmoothedTrack& estimate, v1::SimulatedTrack* out) {
+  out->set_target_id(target_id);
+  out->mutable_time_s()->Add(series.time_s.begin(), series.time_s.end());
+  for (const auto& b : series.truth) {
+    out->add_true_range_m(b.range_m);
+    out->add_true_sin_phi_b(b.sin_phi_b);
+    out->add_true_sin_phi_h(b.sin_phi_h);
+  }
+  for (const auto& b : series.measured) {
+    out->add_measured_range_m(b.range_m);
+    out->add_measured_sin_phi_b(b.sin_phi_b);
+    out->add_measured_sin_phi_h(b.sin_phi_h);
+  }
+  out->mutable_smoothed_time_s()->Add(estimate.time_s.begin(), estimate.time_s.end());
+  for (const auto& x : estimate.state) {  // x = [R, Rdot, u, udot, v, vdot]
+    out->add_smoothed_range_m(x[0]);
+    out->add_smoothed_sin_phi_b(x[2]);
+    out->add_smoothed_sin_phi_h(x[4]);
+  }
+}
+
+// The request with its zero fields replaced by their defaults (alignment.proto comments).
+struct SimulateSettings {
+  double duration_s = kDefaultDurationS;
+  double rate_hz = kDefaultRateHz;
+  std::uint32_t target_count = kDefaultRandomTargets;
+  std::uint32_t runs = kDefaultRuns;
+};
+
+SimulateSettings Settings(const v1::SimulateRequest& r) {
+  SimulateSettings s;
+  if (r.duration_s() > 0.0) s.duration_s = r.duration_s();
+  if (r.rate_hz() > 0.0) s.rate_hz = r.rate_hz();
+  if (r.targets_size() > 0) {
+    s.target_count = static_cast<std::uint32_t>(r.targets_size());
+  } else if (r.random_targets() > 0) {
+    s.target_count = r.random_targets();
+  }
+  if (r.monte_carlo_runs() > 0) s.runs = r.monte_carlo_runs();
+  return s;
+}
+
+core::TrackSource Source(const v1::SimulateRequest& r) {
+  if (r.fit().input() == v1::RAW) return core::TrackSource::kRaw;
+  if (r.smoother() == v1::RTS_SMOOTHER) return core::TrackSource::kSmoothed;
+  return core::TrackSource::kFiltered;
+}
+
+}  // namespace
+
+std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Limits& limits) {
+  RADALIGN_RETURN_IF_ERROR(CheckOrientation("nominal", request.nominal()));
+  RADALIGN_RETURN_IF_ERROR(CheckFitOptions("options", request.options(), limits));
+  if (request.tracks_size() == 0) return Invalid("tracks", "at least one track is required");
+  // Shapes and the size limit first: they are cheap, and a request over the limit is not walked.
+  std::int64_t total_samples = 0;
+  for (int i = 0; i < request.tracks_size(); ++i) {
+    RADALIGN_RETURN_IF_ERROR(CheckTrackShape(static_cast<std::size_t>(i), request.tracks(i)));
+    total_samples += request.tracks(i).time_s_size();
+  }
+  if (total_samples > limits.max_fit_samples) {
+    return ResourceExhausted("tracks: " + std::to_string(total_samples) +
+                             " samples in total, over the limit of " +
+                             std::to_string(limits.max_fit_samples));
+  }
+  for (int i = 0; i < request.tracks_size(); ++i) {
+    RADALIGN_RETURN_IF_ERROR(CheckTrackValues(static_cast<std::size_t>(i), request.tracks(i)));
+  }
+  return std::nullopt;
+}
+
+std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
+                                             const Limits& limits) {
+  RADALIGN_RETURN_IF_ERROR(CheckOrientation("nominal", request.nominal()));
+  RADALIGN_RETURN_IF_ERROR(CheckBias("true_bias", request.true_bias()));
+
+  if (static_cast<std::uint64_t>(request.targets_size()) > limits.max_simulate_targets) {
+    return ResourceExhausted("targets: " + std::to_string(request.targets_size()) +
+                             " targets, over the limit of " +
+                             std::to_string(limits.max_simulate_targets));
+  }
+  for (int i = 0; i < request.targets_size(); ++i) {
+    const std::string base = Indexed("targets", static_cast<std::size_t>(i));
+    RADALIGN_RETURN_IF_ERROR(
+        CheckSiteVector(Field(base, "position_m"), request.targets(i).position_m()));
+    RADALIGN_RETURN_IF_ERROR(
+        CheckSiteVector(Field(base, "velocity_mps"), request.targets(i).velocity_mps()));
+  }
+  if (request.targets_size() > 0 && request.random_targets() > 0) {
+    return Invalid("random_targets", "must be 0 (unset) when targets are given");
+  }
+  if (request.random_targets() > limits.max_simulate_targets) {
+    return ResourceExhausted("random_targets: " + std::to_string(request.random_targets()) +
+                             " is over the limit of " +
+                             std::to_string(limits.max_simulate_targets));
+  }
+
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative("duration_s", request.duration_s()));
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative("rate_hz", request.rate_hz()));
+  const SimulateSettings settings = Settings(request);
+  // In double: the product of two large finite values must not overflow an integer.
+  const double samples_per_target = std::round(settings.duration_s * settings.rate_hz);
+  if (samples_per_target > static_cast<double>(limits.max_samples_per_target)) {
+    return ResourceExhausted("duration_s: " + Num(settings.duration_s) + " s at " +
+                             Num(settings.rate_hz) + " Hz gives " + Num(samples_per_target) +
+                             " samples per target, over the limit of " +
+                             std::to_string(limits.max_samples_per_target));
+  }
+  if (samples_per_target < kMinSamplesPerTarget) {
+    return Invalid("duration_s", Num(settings.duration_s) + " s at " + Num(settings.rate_hz) +
+                                     " Hz gives " + Num(samples_per_target) +
+                                     " samples per target; the tracker needs at least 2");
+  }
+  const double samples_per_run = samples_per_target * settings.target_count;
+  if (samples_per_run > static_cast<double>(limits.max_samples_per_run)) {
+    return ResourceExhausted("duration_s: " + Num(samples_per_target) + " samples per target for " +
+                             std::to_string(settings.target_count) + " targets gives " +
+                             Num(samples_per_run) + " samples per run, over the limit of " +
+                             std::to_string(limits.max_samples_per_run));
+  }
+
+  if (request.has_noise()) {
+    RADALIGN_RETURN_IF_ERROR(CheckPositive("noise.sigma_range_m", request.noise().sigma_range_m()));
+    RADALIGN_RETURN_IF_ERROR(
+        CheckPositive("noise.sigma_sin_phi_b", request.noise().sigma_sin_phi_b()));
+    RADALIGN_RETURN_IF_ERROR(
+        CheckPositive("noise.sigma_sin_phi_h", request.noise().sigma_sin_phi_h()));
+  }
+
+  if (request.monte_carlo_runs() > limits.max_simulate_runs) {
+    return ResourceExhausted("monte_carlo_runs: " + std::to_string(request.monte_carlo_runs()) +
+                             " is over the limit of " + std::to_string(limits.max_simulate_runs));
+  }
+
+  if (request.report_times_s_size() > limits.max_report_times) {
+    return ResourceExhausted("report_times_s: " + std::to_string(request.report_times_s_size()) +
+                             " entries, over the limit of " +
+                             std::to_string(limits.max_report_times));
+  }
+  for (int i = 0; i < request.report_times_s_size(); ++i) {
+    const std::string path = Indexed("report_times_s", static_cast<std::size_t>(i));
+    const double t = request.report_times_s(i);
+    RADALIGN_RETURN_IF_ERROR(CheckPositive(path, t));
+    if (t > settings.duration_s) {
+      return Invalid(path, Num(t) + " is after the end of the simulation (duration_s " +
+                               Num(settings.duration_s) + ")");
+    }
+    if (i > 0 && t <= request.report_times_s(i - 1)) {
+      return Invalid(path, Num(t) + " is not after report_times_s[" + std::to_string(i - 1) +
+                               "] = " + Num(request.report_times_s(i - 1)) +
+                               "; times must increase");
+    }
+  }
+
+  RADALIGN_RETURN_IF_ERROR(CheckFitOptions("fit", request.fit(), limits));
+  if (!v1::Smoother_IsValid(request.smoother())) {
+    return Invalid("smoother", "unknown value " + std::to_string(request.smoother()));
+  }
+  return CheckNonNegative("process_noise_m2_per_s3", request.process_noise_m2_per_s3());
+}
+
+Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
+  if (auto error = ValidateFitRequest(request, limits)) return *std::move(error);
+  return Guarded([&]() -> Result<v1::FitResponse> {
+    std::vector<core::FitTrack> tracks;
+    tracks.reserve(request.tracks_size());
+    for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
+    auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
+                                      request.include_residuals());
+    if (!summary.ok()) return FromCore(summary.status());
+    return ToProto(*summary);
+  });
+}
+
+Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
+                                      const SimulateControl& control, const Limits& limits) {
+  if (auto error = ValidateSimulateRequest(request, limits)) return *std::move(error);
+  return Guarded([&]() -> Result<v1::SimulateResponse> {
+    const SimulateSettings settings = Settings(request);
+
+    core::Scenario scenario;
+    scenario.nominal = ToCore(request.nominal());
+    scenario.true_bias = ToCore(request.true_bias());
+    scenario.duration_s = settings.duration_s;
+    scenario.rate_hz = settings.rate_hz;
+    if (request.has_noise()) {
+      scenario.noise = {.sigma_range_m = request.noise().sigma_range_m(),
+                        .sigma_sin_phi_b = request.noise().sigma_sin_phi_b(),
+                        .sigma_sin_phi_h = request.noise().sigma_sin_phi_h()};
+    }
+    if (request.targets_size() > 0) {
+      for (const auto& t : request.targets()) {
+        scenario.targets.push_back(
+            {.position_m = ToCore(t.position_m()), .velocity_mps = ToCore(t.velocity_mps())});
+      }
+    } else {
+      scenario.targets = core::DrawTargets(static_cast<int>(settings.target_count),
+                                           scenario.nominal, settings.duration_s, request.seed());
+    }
+
+    core::MonteCarloOptions options;
+    options.runs = static_cast<int>(settings.runs);
+    options.seed = request.seed();
+    options.report_times_s.assign(request.report_times_s().begin(), request.report_times_s().end());
+    if (options.report_times_s.empty()) options.report_times_s = {settings.duration_s};
+    options.source = Source(request);
+    if (request.process_noise_m2_per_s3() > 0.0) {
+      options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
+    }
+    options.fit = ToCore(request.fit());
+    options.threads = control.threads;
+    options.cancel = control.cancel;
+    options.progress = control.progress;
+
+    auto result = core::RunMonteCarlo(scenario, options);
+    if (!result.ok()) return FromCore(result.status());
+
+    v1::SimulateResponse out;
+    for (const auto& t : scenario.targets) {
+      auto* target = out.add_targets();
+      ToProto(t.position_m, target->mutable_position_m());
+      ToProto(t.velocity_mps, target->mutable_velocity_mps());
+    }
+    for (const auto& p : result->rms_vs_time) {
+      auto* point = out.add_rms_vs_time();
+      point->set_time_s(p.time_s);
+      ToProto(p.rms_error, point->mutable_rms_error());
+      ToProto(p.mean_error, point->mutable_mean_error());
+      ToProto(p.crlb_stddev, point->mutable_crlb_stddev());
+      point->set_samples(static_cast<std::uint32_t>(p.samples));
+    }
+    const core::FirstRun& first = result->first_run;
+    if (request.include_tracks()) {
+      for (std::size_t i = 0; i < first.series.size() && i < first.estimates.size(); ++i) {
+        ToProto(TargetId(i), first.series[i], first.estimates[i], out.add_tracks());
+      }
+    }
+    v1::FitRequest* fit_request = out.mutable_fit_request();
+    *fit_request->mutable_nominal() = request.nominal();
+    *fit_request->mutable_options() = request.fit();
+    for (std::size_t i = 0; i < first.fit_tracks.size(); ++i) {
+      v1::Track* track = fit_request->add_tracks();
+      ToProto(first.fit_tracks[i], track);
+      track->set_target_id(TargetId(i));
+    }
+    out.set_monte_carlo_runs(settings.runs);
+    return out;
+  });
+}
+
+v1::SimulateRequest PaperScenario(std::uint32_t runs) {
+  v1::SimulateRequest r;
+  r.mutable_nominal()->set_epsilon_rad(0.0);
+  r.mutable_nominal()->set_tau_rad(0.0);
+  r.mutable_nominal()->set_beta_a_rad(30.0 * kRadPerDeg);
+  r.mutable_nominal()->set_epsilon_a_rad(15.0 * kRadPerDeg);
+  r.mutable_true_bias()->set_epsilon_rad(100.152 * kRadPerArcsec);
+  r.mutable_true_bias()->set_tau_rad(-50.565 * kRadPerArcsec);
+  r.mutable_true_bias()->set_beta_a_rad(-415.685 * kRadPerArcsec);
+  r.set_random_targets(4);
+  r.set_duration_s(100.0);
+  r.set_rate_hz(10.0);
+  r.mutable_noise()->set_sigma_range_m(50.0);
+  r.mutable_noise()->set_sigma_sin_phi_b(0.002);
+  r.mutable_noise()->set_sigma_sin_phi_h(0.002);
+  r.set_seed(1);
+  r.set_monte_carlo_runs(runs);
+  for (int t_s = 5; t_s <= 100; t_s += 5) r.add_report_times_s(t_s);
+  r.set_include_tracks(true);
+  r.mutable_fit()->set_solver(v1::NELDER_MEAD);
+  return r;
+}
+
+}  // namespace radalign::api

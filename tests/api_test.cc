@@ -1,0 +1,658 @@
+// The transport-neutral API layer (server/api): validation, proto <-> core conversion, JSON, and
+// Fit on the shared vectors.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+#include <functional>
+#include <limits>
+#include <numbers>
+#include <string>
+#include <vector>
+
+#include "api/alignment_api.h"
+#include "api/error.h"
+#include "api/json.h"
+#include "radalign/core/fit.h"
+#include "radalign/core/frames.h"
+#include "radalign/core/monte_carlo.h"
+#include "radalign/core/scenario.h"
+#include "vectors.h"
+
+namespace radalign::api {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr double kNoiselessTol_arcsec = 1e-3;  // vectors/README.md
+constexpr double kNoisyTol_arcsec = 1e-2;      // vectors/README.md
+constexpr double kFigureRelTol = 1e-6;         // samples, RMS before and after against the vectors
+constexpr double kNoiselessRmsAfter_m = 1e-6;
+
+const core::Orientation kNominal = {0.0, 0.0, 30 * core::kRadPerDeg, 15 * core::kRadPerDeg};
+const core::AngleBias kTrueBias = core::AngleBias(100.152, -50.565, -415.685) / core::kArcsecPerRad;
+
+// Noiseless straight-line tracks seen from the true orientation, as core types: 3 targets x 5
+// samples.
+std::vector<core::FitTrack> SyntheticTracks() {
+  const core::Mat3 a_true = core::SiteToAntenna(core::WithBias(kNominal, kTrueBias));
+  const core::Vec3 starts[] = {{40e3, 5e3, 20e3}, {50e3, 2e3, 35e3}, {30e3, 8e3, 10e3}};
+  const core::Vec3 velocity(-150.0, 0.0, 120.0);
+  std::vector<core::FitTrack> tracks;
+  for (int i = 0; i < 3; ++i) {
+    core::FitTrack t;
+    t.target_id = "target-" + std::to_string(i);
+    for (int k = 0; k < 5; ++k) {
+      const double time_s = 0.5 * k;
+      const core::Vec3 site_m = starts[i] + velocity * time_s;
+      t.time_s.push_back(time_s);
+      t.radar.push_back(core::SiteToBiconic(a_true, site_m));
+      t.reference_m.push_back(site_m);
+    }
+    tracks.push_back(std::move(t));
+  }
+  return tracks;
+}
+
+v1::FitRequest ToRequest(const std::vector<core::FitTrack>& tracks) {
+  v1::FitRequest r;
+  r.mutable_nominal()->set_beta_a_rad(kNominal.beta_a_rad);
+  r.mutable_nominal()->set_epsilon_a_rad(kNominal.epsilon_a_rad);
+  for (const auto& t : tracks) {
+    v1::Track* track = r.add_tracks();
+    track->set_target_id(t.target_id);
+    for (std::size_t k = 0; k < t.time_s.size(); ++k) {
+      track->add_time_s(t.time_s[k]);
+      track->add_range_m(t.radar[k].range_m);
+      track->add_sin_phi_b(t.radar[k].sin_phi_b);
+      track->add_sin_phi_h(t.radar[k].sin_phi_h);
+      track->add_ref_north_m(t.reference_m[k][0]);
+      track->add_ref_up_m(t.reference_m[k][1]);
+      track->add_ref_east_m(t.reference_m[k][2]);
+    }
+  }
+  return r;
+}
+
+v1::FitRequest ValidFitRequest() { return ToRequest(SyntheticTracks()); }
+
+// A small scenario that runs in milliseconds.
+v1::SimulateRequest SmallSimulateRequest() {
+  v1::SimulateRequest r = PaperScenario(3);
+  r.set_duration_s(10.0);
+  r.clear_report_times_s();
+  r.add_report_times_s(5.0);
+  r.add_report_times_s(10.0);
+  return r;
+}
+
+struct FitCase {
+  std::string name;
+  std::function<void(v1::FitRequest&)> mutate;
+  std::string expected;  // the whole message starts with this
+};
+
+TEST(ApiValidation, ValidRequestsPass) {
+  EXPECT_FALSE(ValidateFitRequest(ValidFitRequest()).has_value());
+  EXPECT_FALSE(ValidateSimulateRequest(SmallSimulateRequest()).has_value());
+  EXPECT_FALSE(ValidateSimulateRequest(PaperScenario(500)).has_value());
+  EXPECT_FALSE(ValidateSimulateRequest(v1::SimulateRequest()).has_value());  // all defaults
+}
+
+TEST(ApiValidation, EachFitRuleNamesTheField) {
+  const std::vector<FitCase> cases = {
+      {"no tracks", [](auto& r) { r.clear_tracks(); }, "tracks: at least one track"},
+      {"empty track", [](auto& r) { *r.mutable_tracks(0) = v1::Track(); },
+       "tracks[0].time_s: empty"},
+      {"short column", [](auto& r) { r.mutable_tracks(1)->mutable_range_m()->RemoveLast(); },
+       "tracks[1].range_m: length 4, expected 5 (time_s)"},
+      {"long column", [](auto& r) { r.mutable_tracks(2)->add_ref_east_m(1.0); },
+       "tracks[2].ref_east_m: length 6, expected 5 (time_s)"},
+      {"time NaN", [](auto& r) { r.mutable_tracks(0)->set_time_s(2, kNaN); },
+       "tracks[0].time_s[2]: must be finite"},
+      {"time decreases", [](auto& r) { r.mutable_tracks(1)->set_time_s(3, 0.1); },
+       "tracks[1].time_s[3]: decreases"},
+      {"range zero", [](auto& r) { r.mutable_tracks(0)->set_range_m(1, 0.0); },
+       "tracks[0].range_m[1]: must be > 0"},
+      {"range negative", [](auto& r) { r.mutable_tracks(0)->set_range_m(3, -1.0); },
+       "tracks[0].range_m[3]: must be > 0"},
+      {"range infinite", [](auto& r) { r.mutable_tracks(2)->set_range_m(4, kInf); },
+       "tracks[2].range_m[4]: must be finite"},
+      {"sin_phi_b over 1", [](auto& r) { r.mutable_tracks(2)->set_sin_phi_b(4, 1.5); },
+       "tracks[2].sin_phi_b[4]: |value| > 1"},
+      {"sin_phi_h under -1", [](auto& r) { r.mutable_tracks(0)->set_sin_phi_h(0, -1.01); },
+       "tracks[0].sin_phi_h[0]: |value| > 1"},
+      {"sin_phi_h NaN", [](auto& r) { r.mutable_tracks(0)->set_sin_phi_h(1, kNaN); },
+       "tracks[0].sin_phi_h[1]: must be finite"},
+      {"outside the biconic domain",
+       [](auto& r) {
+         r.mutable_tracks(1)->set_sin_phi_b(2, 0.8);
+         r.mutable_tracks(1)->set_sin_phi_h(2, 0.8);
+       },
+       "tracks[1].sin_phi_h[2]: sin_phi_b^2 + sin_phi_h^2 = 1.28"},
+      {"reference NaN", [](auto& r) { r.mutable_tracks(0)->set_ref_up_m(3, kNaN); },
+       "tracks[0].ref_up_m[3]: must be finite"},
+      {"reference infinite", [](auto& r) { r.mutable_tracks(2)->set_ref_north_m(0, -kInf); },
+       "tracks[2].ref_north_m[0]: must be finite"},
+      {"nominal NaN", [](auto& r) { r.mutable_nominal()->set_beta_a_rad(kNaN); },
+       "nominal.beta_a_rad: must be finite"},
+      {"nominal infinite", [](auto& r) { r.mutable_nominal()->set_epsilon_a_rad(kInf); },
+       "nominal.epsilon_a_rad: must be finite"},
+      {"negative step", [](auto& r) { r.mutable_options()->set_initial_step_rad(-1e-3); },
+       "options.initial_step_rad: must be >= 0"},
+      {"infinite step", [](auto& r) { r.mutable_options()->set_initial_step_rad(kInf); },
+       "options.initial_step_rad: must be finite"},
+      {"negative tolerance", [](auto& r) { r.mutable_options()->set_x_tolerance_rad(-1.0); },
+       "options.x_tolerance_rad: must be >= 0"},
+      {"NaN tolerance", [](auto& r) { r.mutable_options()->set_x_tolerance_rad(kNaN); },
+       "options.x_tolerance_rad: must be finite"},
+      {"unknown solver",
+       [](auto& r) { r.mutable_options()->set_solver(static_cast<v1::Solver>(7)); },
+       "options.solver: unknown value 7"},
+      {"unknown input",
+       [](auto& r) { r.mutable_options()->set_input(static_cast<v1::TrackInput>(9)); },
+       "options.input: unknown value 9"},
+  };
+  for (const FitCase& c : cases) {
+    v1::FitRequest request = ValidFitRequest();
+    c.mutate(request);
+    const auto response = Fit(request);
+    ASSERT_FALSE(response.ok()) << c.name << ": accepted";
+    EXPECT_EQ(response.error().code, ErrorCode::kInvalidArgument) << c.name;
+    EXPECT_EQ(response.error().message.rfind(c.expected, 0), 0u)
+        << c.name << ": got \"" << response.error().message << "\", expected it to start with \""
+        << c.expected << "\"";
+    EXPECT_EQ(response.error().message.find('\n'), std::string::npos) << c.name;
+  }
+}
+
+TEST(ApiValidation, FitLimitsGiveResourceExhausted) {
+  Limits limits;
+  limits.max_fit_samples = 14;  // the request has 15
+  auto response = Fit(ValidFitRequest(), limits);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_EQ(response.error().message, "tracks: 15 samples in total, over the limit of 14");
+
+  v1::FitRequest request = ValidFitRequest();
+  request.mutable_options()->set_max_evaluations(Limits().max_fit_evaluations + 1);
+  response = Fit(request);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_EQ(response.error().message.rfind("options.max_evaluations: ", 0), 0u)
+      << response.error().message;
+}
+
+TEST(ApiValidation, CoreFailuresKeepTheirCode) {
+  // Well-formed but all samples on one line of sight: core refuses the degenerate geometry.
+  v1::FitRequest request;
+  v1::Track* t = request.add_tracks();
+  for (int k = 0; k < 5; ++k) {
+    t->add_time_s(k);
+    t->add_range_m(1000.0 * (k + 1));
+    t->add_sin_phi_b(0.0);
+    t->add_sin_phi_h(0.0);
+    t->add_ref_north_m(1000.0 * (k + 1));
+    t->add_ref_up_m(0.0);
+    t->add_ref_east_m(0.0);
+  }
+  const auto response = Fit(request);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kFailedPrecondition) << response.error().message;
+}
+
+struct SimulateCase {
+  std::string name;
+  std::function<void(v1::SimulateRequest&)> mutate;
+  std::string expected;
+  ErrorCode code = ErrorCode::kInvalidArgument;
+};
+
+void AddTargets(v1::SimulateRequest& r, int count) {
+  r.set_random_targets(0);
+  for (int i = 0; i < count; ++i) {
+    auto* t = r.add_targets();
+    t->mutable_position_m()->set_north(40e3);
+    t->mutable_position_m()->set_up(5e3);
+    t->mutable_position_m()->set_east(20e3 + 1e3 * i);
+    t->mutable_velocity_mps()->set_north(-150.0);
+  }
+}
+
+TEST(ApiValidation, EachSimulateRuleNamesTheField) {
+  const std::vector<SimulateCase> cases = {
+      {"nominal NaN", [](auto& r) { r.mutable_nominal()->set_tau_rad(kNaN); },
+       "nominal.tau_rad: must be finite"},
+      {"true bias infinite", [](auto& r) { r.mutable_true_bias()->set_epsilon_rad(kInf); },
+       "true_bias.epsilon_rad: must be finite"},
+      {"target velocity NaN",
+       [](auto& r) {
+         AddTargets(r, 2);
+         r.mutable_targets(1)->mutable_velocity_mps()->set_up(kNaN);
+       },
+       "targets[1].velocity_mps.up: must be finite"},
+      {"target position infinite",
+       [](auto& r) {
+         AddTargets(r, 1);
+         r.mutable_targets(0)->mutable_position_m()->set_east(kInf);
+       },
+       "targets[0].position_m.east: must be finite"},
+      {"targets and random_targets",
+       [](auto& r) {
+         AddTargets(r, 2);
+         r.set_random_targets(3);
+       },
+       "random_targets: must be 0"},
+      {"negative duration", [](auto& r) { r.set_duration_s(-1.0); }, "duration_s: must be >= 0"},
+      {"NaN duration", [](auto& r) { r.set_duration_s(kNaN); }, "duration_s: must be finite"},
+      {"negative rate", [](auto& r) { r.set_rate_hz(-10.0); }, "rate_hz: must be >= 0"},
+      {"too short",
+       [](auto& r) {
+         r.set_duration_s(0.1);
+         r.clear_report_times_s();
+       },
+       "duration_s: 0.1 s at 10 Hz gives 1 samples per target"},
+      {"zero range noise", [](auto& r) { r.mutable_noise()->set_sigma_range_m(0.0); },
+       "noise.sigma_range_m: must be > 0"},
+      {"negative sine noise", [](auto& r) { r.mutable_noise()->set_sigma_sin_phi_h(-0.002); },
+       "noise.sigma_sin_phi_h: must be > 0"},
+      {"NaN sine noise", [](auto& r) { r.mutable_noise()->set_sigma_sin_phi_b(kNaN); },
+       "noise.sigma_sin_phi_b: must be finite"},
+      {"report time zero", [](auto& r) { r.set_report_times_s(0, 0.0); },
+       "report_times_s[0]: must be > 0"},
+      {"report time after the end", [](auto& r) { r.add_report_times_s(10.5); },
+       "report_times_s[2]: 10.5 is after the end of the simulation (duration_s 10)"},
+      {"report time after the default end",
+       [](auto& r) {
+         r.clear_duration_s();
+         r.clear_report_times_s();
+         r.add_report_times_s(101.0);
+       },
+       "report_times_s[0]: 101 is after the end of the simulation (duration_s 100)"},
+      {"report times unsorted", [](auto& r) { r.set_report_times_s(1, 4.0); },
+       "report_times_s[1]: 4 is not after report_times_s[0] = 5"},
+      {"report times repeated", [](auto& r) { r.set_report_times_s(1, 5.0); },
+       "report_times_s[1]: 5 is not after"},
+      {"report time NaN", [](auto& r) { r.set_report_times_s(1, kNaN); },
+       "report_times_s[1]: must be finite"},
+      {"unknown fit solver",
+       [](auto& r) { r.mutable_fit()->set_solver(static_cast<v1::Solver>(5)); },
+       "fit.solver: unknown value 5"},
+      {"negative fit tolerance", [](auto& r) { r.mutable_fit()->set_x_tolerance_rad(-1.0); },
+       "fit.x_tolerance_rad: must be >= 0"},
+      {"unknown fit input",
+       [](auto& r) { r.mutable_fit()->set_input(static_cast<v1::TrackInput>(4)); },
+       "fit.input: unknown value 4"},
+      {"unknown smoother", [](auto& r) { r.set_smoother(static_cast<v1::Smoother>(3)); },
+       "smoother: unknown value 3"},
+      {"negative process noise", [](auto& r) { r.set_process_noise_m2_per_s3(-1.0); },
+       "process_noise_m2_per_s3: must be >= 0"},
+      // Limits: well-formed but too much work or memory for one request.
+      {"too many runs", [](auto& r) { r.set_monte_carlo_runs(100'001); },
+       "monte_carlo_runs: 100001 is over the limit of 100000", ErrorCode::kResourceExhausted},
+      {"too many random targets", [](auto& r) { r.set_random_targets(101); },
+       "random_targets: 101 is over the limit of 100", ErrorCode::kResourceExhausted},
+      {"too many targets", [](auto& r) { AddTargets(r, 101); },
+       "targets: 101 targets, over the limit of 100", ErrorCode::kResourceExhausted},
+      {"too many samples per target", [](auto& r) { r.set_duration_s(100'001.0); },
+       "duration_s: 100001 s at 10 Hz gives 1000010 samples per target",
+       ErrorCode::kResourceExhausted},
+      {"too many samples per run", [](auto& r) { r.set_duration_s(60'000.0); },
+       "duration_s: 600000 samples per target for 4 targets gives 2400000 samples per run",
+       ErrorCode::kResourceExhausted},
+      {"too many report times",
+       [](auto& r) {
+         r.clear_report_times_s();
+         for (int i = 1; i <= 10'001; ++i) r.add_report_times_s(i * 1e-3);
+       },
+       "report_times_s: 10001 entries, over the limit of 10000", ErrorCode::kResourceExhausted},
+      {"too many evaluations", [](auto& r) { r.mutable_fit()->set_max_evaluations(20'000'000); },
+       "fit.max_evaluations: 20000000 is over the limit", ErrorCode::kResourceExhausted},
+  };
+  for (const SimulateCase& c : cases) {
+    v1::SimulateRequest request = SmallSimulateRequest();
+    c.mutate(request);
+    const auto response = Simulate(request);
+    ASSERT_FALSE(response.ok()) << c.name << ": accepted";
+    EXPECT_EQ(response.error().code, c.code) << c.name << ": " << response.error().message;
+    EXPECT_EQ(response.error().message.rfind(c.expected, 0), 0u)
+        << c.name << ": got \"" << response.error().message << "\", expected it to start with \""
+        << c.expected << "\"";
+  }
+}
+
+void ExpectSameBias(const v1::Bias& proto, const core::AngleBias& core, const std::string& what) {
+  EXPECT_EQ(proto.epsilon_rad(), core[0]) << what;
+  EXPECT_EQ(proto.tau_rad(), core[1]) << what;
+  EXPECT_EQ(proto.beta_a_rad(), core[2]) << what;
+}
+
+// The API must hand core exactly the request's values and return exactly core's result.
+void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions& core_options) {
+  const auto api_result = Fit(request);
+  ASSERT_TRUE(api_result.ok()) << api_result.error().message;
+  const auto core_result =
+      core::FitAlignment(kNominal, SyntheticTracks(), core_options, request.include_residuals());
+  ASSERT_TRUE(core_result.ok()) << core_result.status().message();
+  const v1::FitResponse& r = *api_result;
+  const core::FitSummary& s = *core_result;
+
+  ExpectSameBias(r.bias(), s.solution.bias, "bias");
+  ExpectSameBias(r.bias_stddev(), s.bias_stddev, "bias_stddev");
+  EXPECT_EQ(r.corrected().epsilon_rad(), s.corrected.epsilon_rad);
+  EXPECT_EQ(r.corrected().tau_rad(), s.corrected.tau_rad);
+  EXPECT_EQ(r.corrected().beta_a_rad(), s.corrected.beta_a_rad);
+  EXPECT_EQ(r.corrected().epsilon_a_rad(), s.corrected.epsilon_a_rad);
+  EXPECT_EQ(r.rms_before_m(), s.rms_before_m);
+  EXPECT_EQ(r.rms_after_m(), s.rms_after_m);
+  EXPECT_EQ(static_cast<std::int64_t>(r.samples()), s.samples);
+  EXPECT_EQ(r.evaluations(), static_cast<std::uint32_t>(s.solution.evaluations));
+  EXPECT_EQ(r.termination(), s.solution.termination);
+  EXPECT_EQ(r.message(), s.message);
+  EXPECT_EQ(r.condition_number(), s.solution.condition_number);
+  EXPECT_EQ(r.objective_m2(), s.solution.objective_m2);
+  ASSERT_EQ(r.tracks_size(), static_cast<int>(s.tracks.size()));
+  for (int i = 0; i < r.tracks_size(); ++i) {
+    const auto& rt = r.tracks(i);
+    const auto& st = s.tracks[i];
+    EXPECT_EQ(rt.target_id(), st.target_id);
+    EXPECT_EQ(static_cast<std::int64_t>(rt.samples()), st.samples);
+    EXPECT_EQ(rt.rms_before_m(), st.rms_before_m);
+    EXPECT_EQ(rt.rms_after_m(), st.rms_after_m);
+    ASSERT_EQ(rt.residual_north_m_size(), static_cast<int>(st.residual_m.size()));
+    ASSERT_EQ(rt.residual_up_m_size(), static_cast<int>(st.residual_m.size()));
+    ASSERT_EQ(rt.residual_east_m_size(), static_cast<int>(st.residual_m.size()));
+    for (std::size_t k = 0; k < st.residual_m.size(); ++k) {
+      EXPECT_EQ(rt.residual_north_m(k), st.residual_m[k][0]);
+      EXPECT_EQ(rt.residual_up_m(k), st.residual_m[k][1]);
+      EXPECT_EQ(rt.residual_east_m(k), st.residual_m[k][2]);
+    }
+  }
+}
+
+TEST(ApiConversion, FitWithDefaultOptionsMatchesCore) {
+  v1::FitRequest request = ValidFitRequest();
+  request.set_include_residuals(true);
+  ExpectFitMatchesCore(request, core::FitOptions{});
+  const auto response = Fit(request);
+  ASSERT_TRUE(response.ok());
+  EXPECT_EQ(response->tracks(2).target_id(), "target-2");
+  EXPECT_EQ(response->tracks(0).residual_north_m_size(), 5);
+  EXPECT_LT(std::abs(response->bias().beta_a_rad() - kTrueBias[2]) * core::kArcsecPerRad,
+            kNoiselessTol_arcsec);
+}
+
+TEST(ApiConversion, FitOptionsReachCore) {
+  v1::FitRequest request = ValidFitRequest();
+  request.mutable_options()->set_initial_step_rad(2e-3);
+  request.mutable_options()->set_x_tolerance_rad(1e-9);
+  request.mutable_options()->set_max_evaluations(25);
+  core::FitOptions expected;
+  expected.initial_step_rad = 2e-3;
+  expected.x_tolerance_rad = 1e-9;
+  expected.max_evaluations = 25;
+  ExpectFitMatchesCore(request, expected);
+  const auto response = Fit(request);
+  ASSERT_TRUE(response.ok());
+  EXPECT_LE(response->evaluations(), 25u);
+  EXPECT_EQ(response->tracks(0).residual_north_m_size(), 0);  // only with include_residuals
+
+  request.mutable_options()->set_solver(v1::CLOSED_FORM);
+  expected.solver = core::Solver::kClosedForm;
+  ExpectFitMatchesCore(request, expected);
+}
+
+// The request's angles and duration as core takes them; the rest is set by each test.
+core::Scenario ScenarioOf(const v1::SimulateRequest& r) {
+  core::Scenario s;
+  s.nominal = {r.nominal().epsilon_rad(), r.nominal().tau_rad(), r.nominal().beta_a_rad(),
+               r.nominal().epsilon_a_rad()};
+  s.true_bias = {r.true_bias().epsilon_rad(), r.true_bias().tau_rad(), r.true_bias().beta_a_rad()};
+  s.duration_s = r.duration_s();
+  return s;
+}
+
+TEST(ApiConversion, SimulateMatchesCore) {
+  v1::SimulateRequest request = SmallSimulateRequest();
+  request.set_seed(7);
+  request.set_process_noise_m2_per_s3(0.5);
+  std::vector<std::pair<int, int>> progress;
+  SimulateControl control;
+  control.threads = 2;
+  control.progress = [&progress](int done, int total) { progress.emplace_back(done, total); };
+  const auto response = Simulate(request, control);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+
+  core::Scenario scenario = ScenarioOf(request);
+  scenario.rate_hz = 10.0;
+  scenario.noise = {50.0, 0.002, 0.002};
+  scenario.targets = core::DrawTargets(4, scenario.nominal, 10.0, 7);
+  core::MonteCarloOptions options;
+  options.runs = 3;
+  options.seed = 7;
+  options.report_times_s = {5.0, 10.0};
+  options.source = core::TrackSource::kFiltered;
+  options.tracker.process_noise_m2_per_s3 = 0.5;
+  options.threads = 1;
+  const auto expected = core::RunMonteCarlo(scenario, options);
+  ASSERT_TRUE(expected.ok()) << expected.status().message();
+
+  EXPECT_EQ(response->monte_carlo_runs(), 3u);
+  ASSERT_EQ(response->targets_size(), 4);
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_EQ(response->targets(i).position_m().north(), scenario.targets[i].position_m[0]);
+    EXPECT_EQ(response->targets(i).position_m().up(), scenario.targets[i].position_m[1]);
+    EXPECT_EQ(response->targets(i).velocity_mps().east(), scenario.targets[i].velocity_mps[2]);
+  }
+  ASSERT_EQ(response->rms_vs_time_size(), 2);
+  for (int p = 0; p < 2; ++p) {
+    const auto& got = response->rms_vs_time(p);
+    const auto& want = expected->rms_vs_time[p];
+    EXPECT_EQ(got.time_s(), want.time_s);
+    EXPECT_EQ(static_cast<std::int64_t>(got.samples()), want.samples);
+    ExpectSameBias(got.rms_error(), want.rms_error, "rms_error");
+    ExpectSameBias(got.mean_error(), want.mean_error, "mean_error");
+    ExpectSameBias(got.crlb_stddev(), want.crlb_stddev, "crlb_stddev");
+  }
+
+  const core::FirstRun& first = expected->first_run;
+  ASSERT_EQ(response->tracks_size(), 4);
+  const v1::SimulatedTrack& track = response->tracks(1);
+  EXPECT_EQ(track.target_id(), "T2");
+  ASSERT_EQ(track.time_s_size(), static_cast<int>(first.series[1].time_s.size()));
+  EXPECT_EQ(track.true_range_m(7), first.series[1].truth[7].range_m);
+  EXPECT_EQ(track.measured_sin_phi_b(7), first.series[1].measured[7].sin_phi_b);
+  ASSERT_EQ(track.smoothed_time_s_size(), static_cast<int>(first.estimates[1].time_s.size()));
+  EXPECT_EQ(track.smoothed_range_m(3), first.estimates[1].state[3][0]);
+  EXPECT_EQ(track.smoothed_sin_phi_h(3), first.estimates[1].state[3][4]);
+
+  // Run 0 as a Fit request: ids T1.., the request's nominal, and Fit accepts it.
+  const v1::FitRequest& fit_request = response->fit_request();
+  ASSERT_EQ(fit_request.tracks_size(), 4);
+  EXPECT_EQ(fit_request.tracks(3).target_id(), "T4");
+  EXPECT_EQ(fit_request.nominal().beta_a_rad(), request.nominal().beta_a_rad());
+  EXPECT_EQ(fit_request.tracks(0).range_m(0), first.fit_tracks[0].radar[0].range_m);
+  EXPECT_EQ(fit_request.tracks(0).ref_east_m(0), first.fit_tracks[0].reference_m[0][2]);
+  const auto fit = Fit(fit_request);
+  ASSERT_TRUE(fit.ok()) << fit.error().message;
+  EXPECT_EQ(fit->samples(), static_cast<std::uint32_t>(expected->rms_vs_time.back().samples));
+
+  ASSERT_FALSE(progress.empty());
+  EXPECT_EQ(progress.back(), std::make_pair(3, 3));
+}
+
+TEST(ApiConversion, TrackInputAndSmootherSelectTheSource) {
+  const std::pair<std::function<void(v1::SimulateRequest&)>, core::TrackSource> cases[] = {
+      {[](auto& r) { r.mutable_fit()->set_input(v1::RAW); }, core::TrackSource::kRaw},
+      {[](auto& r) { r.set_smoother(v1::RTS_SMOOTHER); }, core::TrackSource::kSmoothed},
+      {[](auto&) {}, core::TrackSource::kFiltered},
+  };
+  for (const auto& [mutate, source] : cases) {
+    v1::SimulateRequest request = SmallSimulateRequest();
+    request.set_include_tracks(false);
+    mutate(request);
+    const auto response = Simulate(request);
+    ASSERT_TRUE(response.ok()) << response.error().message;
+    EXPECT_EQ(response->tracks_size(), 0);
+
+    core::Scenario scenario = ScenarioOf(request);
+    scenario.targets = core::DrawTargets(4, scenario.nominal, 10.0, 1);
+    core::MonteCarloOptions options;
+    options.runs = 3;
+    options.report_times_s = {5.0, 10.0};
+    options.source = source;
+    const auto expected = core::RunMonteCarlo(scenario, options);
+    ASSERT_TRUE(expected.ok()) << expected.status().message();
+    ExpectSameBias(response->rms_vs_time(1).rms_error(), expected->rms_vs_time[1].rms_error,
+                   "rms_error");
+  }
+}
+
+TEST(ApiConversion, SimulateDefaults) {
+  const auto response = Simulate(v1::SimulateRequest());
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  EXPECT_EQ(response->monte_carlo_runs(), 1u);
+  EXPECT_EQ(response->targets_size(), 4);
+  ASSERT_EQ(response->rms_vs_time_size(), 1);
+  EXPECT_EQ(response->rms_vs_time(0).time_s(), 100.0);
+  EXPECT_EQ(response->tracks_size(), 0);
+  EXPECT_EQ(response->fit_request().tracks_size(), 4);
+}
+
+TEST(ApiConversion, CancelledSimulateReportsCancelled) {
+  const std::atomic<bool> cancel{true};
+  SimulateControl control;
+  control.cancel = &cancel;
+  const auto response = Simulate(SmallSimulateRequest(), control);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kCancelled);
+}
+
+TEST(ApiConversion, PaperScenario) {
+  const v1::SimulateRequest r = PaperScenario(20);
+  EXPECT_EQ(r.monte_carlo_runs(), 20u);
+  EXPECT_DOUBLE_EQ(r.nominal().beta_a_rad(), std::numbers::pi / 6);
+  EXPECT_DOUBLE_EQ(r.nominal().epsilon_a_rad(), std::numbers::pi / 12);
+  EXPECT_DOUBLE_EQ(r.true_bias().epsilon_rad() * 648000 / std::numbers::pi, 100.152);
+  EXPECT_DOUBLE_EQ(r.true_bias().tau_rad() * 648000 / std::numbers::pi, -50.565);
+  EXPECT_DOUBLE_EQ(r.true_bias().beta_a_rad() * 648000 / std::numbers::pi, -415.685);
+  EXPECT_EQ(r.random_targets(), 4u);
+  EXPECT_EQ(r.duration_s(), 100.0);
+  EXPECT_EQ(r.rate_hz(), 10.0);
+  EXPECT_TRUE(r.has_noise());
+  EXPECT_EQ(r.noise().sigma_range_m(), 50.0);
+  EXPECT_EQ(r.seed(), 1u);
+  ASSERT_EQ(r.report_times_s_size(), 20);
+  EXPECT_EQ(r.report_times_s(0), 5.0);
+  EXPECT_EQ(r.report_times_s(19), 100.0);
+  EXPECT_TRUE(r.include_tracks());
+  EXPECT_EQ(r.fit().solver(), v1::NELDER_MEAD);
+}
+
+TEST(ApiJson, UnknownFieldsAreRefused) {
+  auto parsed = ParseJsonAs<v1::FitRequest>(R"({"tracks": [{"timeS": [0]}, {"bogus": 1}]})");
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_EQ(parsed.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(parsed.error().message.rfind("tracks[1].bogus: ", 0), 0u) << parsed.error().message;
+
+  parsed = ParseJsonAs<v1::FitRequest>(R"({"nominal": {}, "tracs": []})");
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_EQ(parsed.error().message.rfind("tracs: ", 0), 0u) << parsed.error().message;
+}
+
+TEST(ApiJson, BadValuesAndSyntaxGiveOneLine) {
+  auto parsed = ParseJsonAs<v1::FitRequest>(R"({"tracks": [{"rangeM": [1, "x"]}]})");
+  ASSERT_FALSE(parsed.ok());
+  EXPECT_EQ(parsed.error().message.rfind("tracks[0].range_m[1]: ", 0), 0u)
+      << parsed.error().message;
+
+  for (const char* text : {R"({"tracks": [{"rangeM": [1,, 2]}]})", "", "{", "[1]"}) {
+    parsed = ParseJsonAs<v1::FitRequest>(text);
+    ASSERT_FALSE(parsed.ok()) << text;
+    EXPECT_EQ(parsed.error().code, ErrorCode::kInvalidArgument);
+    EXPECT_FALSE(parsed.error().message.empty());
+    EXPECT_EQ(parsed.error().message.find('\n'), std::string::npos) << parsed.error().message;
+  }
+}
+
+TEST(ApiJson, CamelAndSnakeCaseNamesParseAlike) {
+  const auto camel = ParseJsonAs<v1::FitRequest>(
+      R"({"nominal": {"betaARad": 0.5}, "includeResiduals": true,
+          "tracks": [{"targetId": "A", "sinPhiB": [0.25], "refNorthM": [3]}],
+          "options": {"initialStepRad": 0.002, "solver": "CLOSED_FORM"}})");
+  const auto snake = ParseJsonAs<v1::FitRequest>(
+      R"({"nominal": {"beta_a_rad": 0.5}, "include_residuals": true,
+          "tracks": [{"target_id": "A", "sin_phi_b": [0.25], "ref_north_m": [3]}],
+          "options": {"initial_step_rad": 0.002, "solver": "CLOSED_FORM"}})");
+  ASSERT_TRUE(camel.ok()) << camel.error().message;
+  ASSERT_TRUE(snake.ok()) << snake.error().message;
+  EXPECT_EQ(camel->SerializeAsString(), snake->SerializeAsString());
+  EXPECT_EQ(camel->nominal().beta_a_rad(), 0.5);
+  EXPECT_TRUE(camel->include_residuals());
+  EXPECT_EQ(camel->tracks(0).sin_phi_b(0), 0.25);
+  EXPECT_EQ(camel->options().solver(), v1::CLOSED_FORM);
+}
+
+TEST(ApiJson, PrintParsesBackToTheSameMessage) {
+  const v1::SimulateRequest request = PaperScenario(7);
+  const auto json = PrintJson(request);
+  ASSERT_TRUE(json.ok());
+  EXPECT_NE(json->find("\"reportTimesS\""), std::string::npos);  // lowerCamelCase on the wire
+  const auto back = ParseJsonAs<v1::SimulateRequest>(*json);
+  ASSERT_TRUE(back.ok()) << back.error().message;
+  EXPECT_EQ(back->SerializeAsString(), request.SerializeAsString());
+}
+
+// A vector file's "request", re-serialised from the generic JSON value into a FitRequest.
+v1::FitRequest VectorRequest(const google::protobuf::Value& file) {
+  const auto text = PrintJson(testing::Field(file, "request"), JsonStyle::kCompact);
+  EXPECT_TRUE(text.ok());
+  auto request = ParseJsonAs<v1::FitRequest>(*text);
+  EXPECT_TRUE(request.ok()) << request.error().message;
+  return request.ok() ? *request : v1::FitRequest();
+}
+
+double RelativeError(double got, double want) { return std::abs(got - want) / std::abs(want); }
+
+void CheckVector(const std::string& name, double bias_tol_arcsec, bool noiseless) {
+  const google::protobuf::Value file = testing::LoadJson(testing::VectorPath(name));
+  const google::protobuf::Value& expected = testing::Field(file, "expected");
+  const core::AngleBias want = testing::BiasOf(testing::Field(expected, "biasRad"));
+  for (const v1::Solver solver : {v1::NELDER_MEAD, v1::CLOSED_FORM}) {
+    SCOPED_TRACE(name + " with " + v1::Solver_Name(solver));
+    v1::FitRequest request = VectorRequest(file);
+    request.mutable_options()->set_solver(solver);
+    const auto response = Fit(request);
+    ASSERT_TRUE(response.ok()) << response.error().message;
+    const core::AngleBias got(response->bias().epsilon_rad(), response->bias().tau_rad(),
+                              response->bias().beta_a_rad());
+    EXPECT_LT((got - want).cwiseAbs().maxCoeff() * core::kArcsecPerRad, bias_tol_arcsec)
+        << "bias error [arcsec]: " << ((got - want) * core::kArcsecPerRad).transpose();
+    EXPECT_EQ(response->samples(), testing::Number(expected, "samples"));
+    EXPECT_LT(RelativeError(response->rms_before_m(), testing::Number(expected, "rmsBeforeM")),
+              kFigureRelTol);
+    if (noiseless) {
+      EXPECT_LT(response->rms_after_m(), kNoiselessRmsAfter_m);
+    } else {
+      EXPECT_LT(RelativeError(response->rms_after_m(), testing::Number(expected, "rmsAfterM")),
+                kFigureRelTol);
+    }
+  }
+}
+
+TEST(ApiVectors, NoiselessFitReachesTheTrueBias) {
+  CheckVector("fit_noiseless.json", kNoiselessTol_arcsec, /*noiseless=*/true);
+}
+
+TEST(ApiVectors, NoisyFitReachesTheOptimum) {
+  CheckVector("fit_noisy_raw.json", kNoisyTol_arcsec, /*noiseless=*/false);
+}
+
+TEST(ApiError, CodeNamesAreTheCanonicalOnes) {
+  EXPECT_EQ(ErrorCodeName(ErrorCode::kInvalidArgument), "INVALID_ARGUMENT");
+  EXPECT_EQ(ErrorCodeName(ErrorCode::kResourceExhausted), "RESOURCE_EXHAUSTED");
+  EXPECT_EQ(ErrorCodeName(ErrorCode::kDeadlineExceeded), "DEADLINE_EXCEEDED");
+}
+
+}  // namespace
+}  // namespace radalign::api
