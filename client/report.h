@@ -1,0 +1,29 @@
+// Human-readable output of the CLI: summary tables (--format table) and the figure CSV files
+// (--csv DIR). The wire is radians and metres; people get arcseconds and degrees here.
+#pragma once
+
+#include <filesystem>
+#include <optional>
+#include <ostream>
+#include <string>
+
+#include "radalign/v1/alignment.pb.h"
+
+namespace radalign::client {
+
+// Bias per angle in arcseconds with its standard deviation, the corrected angles in degrees, RMS
+// before and after overall and per track, evaluations, termination and condition number.
+void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& response,
+                   std::ostream& out);
+
+// The RMS-vs-time table (paper Fig. 4) in arcseconds with the mean-error and CRLB columns, and the
+// true misalignment, i.e. the bias before alignment.
+void WriteSimulateTable(const v1::SimulateRequest& request, const v1::SimulateResponse& response,
+                        std::ostream& out);
+
+// Creates `dir` and writes fig4.csv (RMS vs time) and fig3.csv (run 0's true, measured and smoothed
+// series, long format; header only without include_tracks). Returns an error line on failure.
+std::optional<std::string> WriteFigureCsv(const v1::SimulateResponse& response,
+                                          const std::filesystem::path& dir);
+
+}  // namespace radalign::client

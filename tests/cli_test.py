@@ -1,0 +1,218 @@
+#!/usr/bin/env python3
+"""End-to-end tests of the `radalign` command line (--local), standard library only.
+
+usage: cli_test.py RADALIGN_BINARY VECTORS_DIR
+"""
+import csv
+import glob
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import unittest
+
+BINARY = ""
+VECTORS_DIR = ""
+
+ARCSEC_PER_RAD = 648000.0 / math.pi
+NOISELESS_TOL_ARCSEC = 1e-3  # vectors/README.md
+NOISY_TOL_ARCSEC = 1e-2
+PAPER_BIAS_ARCSEC = (100.152, -50.565, -415.685)  # ALIGNMENT.md
+FIG4_COLUMNS = [
+    "time_s", "samples", "rms_eps_arcsec", "rms_tau_arcsec", "rms_beta_arcsec",
+    "mean_eps_arcsec", "mean_tau_arcsec", "mean_beta_arcsec",
+    "crlb_eps_arcsec", "crlb_tau_arcsec", "crlb_beta_arcsec",
+]
+FIG3_COLUMNS = ["target_id", "kind", "time_s", "range_m", "sin_phi_b", "sin_phi_h"]
+TIMEOUT_S = 300
+
+
+def run(*args, stdin=None):
+    return subprocess.run([BINARY, *args], input=stdin, capture_output=True, text=True,
+                          timeout=TIMEOUT_S, check=False)
+
+
+def load_vector(path):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+class CliTest(unittest.TestCase):
+    def setUp(self):
+        self.tmp = tempfile.TemporaryDirectory(prefix="radalign_cli_")
+        self.addCleanup(self.tmp.cleanup)
+
+    def write(self, name, obj):
+        path = os.path.join(self.tmp.name, name)
+        with open(path, "w", encoding="utf-8") as f:
+            if isinstance(obj, str):
+                f.write(obj)
+            else:
+                json.dump(obj, f)
+        return path
+
+    def assert_bad_input(self, result, *fragments):
+        """Exit 2 and exactly one stderr line 'radalign: ...' containing every fragment."""
+        self.assertEqual(result.returncode, 2, result.stderr)
+        lines = result.stderr.splitlines()
+        self.assertEqual(len(lines), 1, f"expected one line, got {lines!r}")
+        self.assertTrue(lines[0].startswith("radalign: "), lines[0])
+        for fragment in fragments:
+            self.assertIn(fragment, lines[0])
+        self.assertEqual(result.stdout, "")
+
+    def noiseless_request(self):
+        return load_vector(os.path.join(VECTORS_DIR, "fit_noiseless.json"))["request"]
+
+    # --- help ---------------------------------------------------------------------------------
+
+    def test_help_exits_zero(self):
+        for args in (["--help"], ["-h"], ["fit", "--help"], ["simulate", "--help"],
+                     ["simulate", "-h"]):
+            result = run(*args)
+            self.assertEqual(result.returncode, 0, args)
+            self.assertTrue(result.stdout.startswith("usage: radalign"), args)
+
+    def test_no_command_is_a_usage_error(self):
+        self.assert_bad_input(run(), "no command")
+        self.assert_bad_input(run("align"), "unknown command 'align'")
+
+    # --- fit ------------------------------------------------------------------------------------
+
+    def test_fit_reaches_the_vectors_bias(self):
+        files = sorted(glob.glob(os.path.join(VECTORS_DIR, "fit_*.json")))
+        self.assertGreaterEqual(len(files), 2, VECTORS_DIR)
+        for path in files:
+            with self.subTest(vector=os.path.basename(path)):
+                case = load_vector(path)
+                request = self.write("request.json", case["request"])
+                result = run("fit", "--local", request)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                response = json.loads(result.stdout)
+                expected = case["expected"]
+                tol = NOISELESS_TOL_ARCSEC if "noiseless" in path else NOISY_TOL_ARCSEC
+                for key in ("epsilonRad", "tauRad", "betaARad"):
+                    error_arcsec = abs(response["bias"].get(key, 0.0)
+                                       - expected["biasRad"][key]) * ARCSEC_PER_RAD
+                    self.assertLess(error_arcsec, tol, key)
+                self.assertEqual(response["samples"], expected["samples"])
+
+    def test_fit_reads_stdin_and_prints_a_table(self):
+        text = json.dumps(self.noiseless_request())
+        result = run("fit", "--format", "table", "-", stdin=text)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertIn("beta_a", result.stdout)
+        self.assertIn("-415.685", result.stdout)  # the bias in arcseconds
+        self.assertIn("29.88", result.stdout)  # corrected beta_a in degrees
+        self.assertIn("condition number", result.stdout)
+
+    def test_bad_requests_exit_2_naming_the_field(self):
+        negative = self.noiseless_request()
+        negative["tracks"][0]["rangeM"][3] = -1
+        missing = self.noiseless_request()
+        del missing["tracks"][1]["sinPhiB"][5]
+        unknown = self.noiseless_request()
+        unknown["tracks"][2]["rangeMeters"] = []
+        cases = [
+            (negative, ["tracks[0].range_m[3]: must be > 0"]),
+            (missing, ["tracks[1].sin_phi_b: length 299, expected 300 (time_s)"]),
+            (unknown, ["tracks[2].rangeMeters"]),
+            ('{"tracks": [', ["invalid JSON"]),
+            ('{"options": {"solver": "SIMPLEX"}}', ["options.solver", "SIMPLEX"]),
+        ]
+        for request, fragments in cases:
+            with self.subTest(fragments=fragments):
+                self.assert_bad_input(run("fit", "--local", self.write("bad.json", request)),
+                                      *fragments)
+
+    def test_unreadable_file_and_bad_flags_exit_2(self):
+        missing = os.path.join(self.tmp.name, "no-such-request.json")
+        self.assert_bad_input(run("fit", missing), missing)
+        self.assert_bad_input(run("fit", "--frobnicate"), "--frobnicate")
+        self.assert_bad_input(run("fit", "--format", "xml", missing), "--format")
+        self.assert_bad_input(run("simulate", "--runs", "many", "--paper"), "--runs")
+        self.assert_bad_input(run("simulate", "--paper", missing), "--paper")
+
+    def test_remote_transports_are_not_in_this_build(self):
+        request = self.write("request.json", self.noiseless_request())
+        self.assert_bad_input(run("fit", "--grpc", "127.0.0.1:50051", request), "--grpc",
+                              "not available")
+        self.assert_bad_input(run("simulate", "--http", "http://127.0.0.1:8080", "--paper"),
+                              "--http", "not available")
+
+    # --- simulate -------------------------------------------------------------------------------
+
+    def test_paper_scenario_writes_the_figures(self):
+        out_dir = os.path.join(self.tmp.name, "figures", "paper")  # created by --csv
+        result = run("simulate", "--local", "--paper", "--runs", "20", "--csv", out_dir)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertEqual(result.stderr, "")  # no progress line: stderr is not a terminal
+        response = json.loads(result.stdout)
+        self.assertEqual(response["monteCarloRuns"], 20)
+        self.assertEqual(len(response["rmsVsTime"]), 20)
+
+        with open(os.path.join(out_dir, "fig4.csv"), newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+        self.assertEqual(rows[0], FIG4_COLUMNS)
+        self.assertEqual(len(rows) - 1, 20)
+        times = [float(r[0]) for r in rows[1:]]
+        self.assertEqual(times, [5.0 * k for k in range(1, 21)])
+        last = dict(zip(FIG4_COLUMNS, map(float, rows[-1])))
+        rms = [last["rms_eps_arcsec"], last["rms_tau_arcsec"], last["rms_beta_arcsec"]]
+        self.assertTrue(all(math.isfinite(x) and x > 0 for x in rms), rms)
+        misalignment = math.hypot(*PAPER_BIAS_ARCSEC)
+        # The paper's floor: alignment at least halves the misalignment.
+        self.assertLess(math.hypot(*rms), misalignment / 2, rms)
+
+        with open(os.path.join(out_dir, "fig3.csv"), newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+        self.assertEqual(rows[0], FIG3_COLUMNS)
+        self.assertEqual({r[1] for r in rows[1:]}, {"true", "measured", "smoothed"})
+        self.assertEqual({r[0] for r in rows[1:]}, {"T1", "T2", "T3", "T4"})
+        self.assertTrue(all(float(r[3]) > 0 for r in rows[1:]))
+
+    def test_simulate_table_and_csv_together(self):
+        out_dir = os.path.join(self.tmp.name, "csv")
+        result = run("simulate", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
+                     "--format", "table")
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertIn("True misalignment", result.stdout)
+        self.assertIn("-415.685", result.stdout)
+        self.assertIn("crlb_eps", result.stdout)
+        self.assertEqual(len(result.stdout.strip().splitlines()), 4 + 20)
+        self.assertTrue(os.path.isfile(os.path.join(out_dir, "fig4.csv")))
+
+    def test_printed_request_reruns_as_the_paper(self):
+        printed = run("simulate", "--paper", "--runs", "5", "--print-request")
+        self.assertEqual(printed.returncode, 0, printed.stderr)
+        request = json.loads(printed.stdout)
+        self.assertEqual(request["monteCarloRuns"], 5)
+        self.assertEqual(len(request["reportTimesS"]), 20)
+        path = self.write("paper.json", printed.stdout)
+        from_file = run("simulate", path)
+        from_paper = run("simulate", "--local", "--paper", "--runs", "5")
+        self.assertEqual(from_file.returncode, 0, from_file.stderr)
+        self.assertEqual(from_paper.returncode, 0, from_paper.stderr)
+        self.assertEqual(from_file.stdout, from_paper.stdout)
+
+    def test_bad_simulate_request_exits_2(self):
+        request = json.loads(run("simulate", "--paper", "--print-request").stdout)
+        request["reportTimesS"][3] = 250
+        self.assert_bad_input(run("simulate", self.write("sim.json", request)),
+                              "report_times_s[3]", "after the end")
+        self.assert_bad_input(run("simulate", "--runs", "1000000", "--paper"),
+                              "monte_carlo_runs")
+
+
+def main():
+    global BINARY, VECTORS_DIR
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    BINARY, VECTORS_DIR = os.path.abspath(sys.argv[1]), sys.argv[2]
+    unittest.main(argv=[sys.argv[0], "-v", *sys.argv[3:]])
+
+
+if __name__ == "__main__":
+    main()
