@@ -297,9 +297,10 @@ TEST(TrackerMonteCarloTest, SmootherNeesIsConsistentFromTheFirstStep) {
   EXPECT_LE(nees.max, kMaxMeanNees) << "mean " << nees.mean;
 }
 
-// A q of 1e-2 m^2/s^3 (a value for manoeuvring aircraft) is far above the scenario's true (zero) acceleration: after
-// the filter's memory (about (12 sigma^2 / (q dt^3))^(1/4) = 230-330 samples) the covariance is
-// dominated by process noise the errors do not have, and the filter is pessimistic.
+// A q of 1e-2 m^2/s^3 (a value for manoeuvring aircraft) is far above the scenario's true (zero)
+// acceleration: after the filter's memory (about (12 sigma^2 / (q dt^3))^(1/4) = 230-330 samples)
+// the covariance is dominated by process noise the errors do not have, and the filter is
+// pessimistic.
 TEST(TrackerMonteCarloTest, LargeProcessNoiseIsPessimisticOnStraightLines) {
   TrackerOptions options;
   options.process_noise_m2_per_s3 = 1e-2;
