@@ -12,6 +12,7 @@ function(radalign_add_test name)
 endfunction()
 
 radalign_add_test(frames_test frames_test.cc)
+radalign_add_test(scenario_test scenario_test.cc)
 radalign_add_test(fit_test fit_test.cc)
 radalign_add_test(crlb_test crlb_test.cc)
 radalign_add_test(tracker_test tracker_test.cc)

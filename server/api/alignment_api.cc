@@ -505,6 +505,13 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
     } else {
       scenario.targets = core::DrawTargets(static_cast<int>(settings.target_count),
                                            scenario.nominal, settings.duration_s, request.seed());
+      if (scenario.targets.size() < settings.target_count) {
+        return Error{ErrorCode::kFailedPrecondition,
+                     "random_targets: only " + std::to_string(scenario.targets.size()) + " of " +
+                         std::to_string(settings.target_count) +
+                         " random targets stay in the field of view for duration_s = " +
+                         Num(settings.duration_s) + " s; shorten it or give the targets"};
+      }
     }
 
     core::MonteCarloOptions options;

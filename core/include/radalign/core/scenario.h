@@ -60,7 +60,8 @@ struct TargetSeries {
 int SampleCount(double duration_s, double rate_hz);
 
 // Draws `count` targets that stay inside the antenna's field of view (u^2 + v^2 <= sin^2 70 deg and
-// xa > 0) for the whole duration; deterministic for a given seed.
+// xa > 0) for the whole duration; deterministic for a given seed. Gives up after 10,000 draws, so
+// fewer than `count` come back when the duration is too long for the field of view: check the size.
 std::vector<TargetMotion> DrawTargets(int count, const Orientation& nominal, double duration_s,
                                       std::uint64_t seed, const RandomTargetOptions& options = {});
 
