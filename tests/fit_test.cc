@@ -62,6 +62,9 @@ TEST(Fit, ReducedObjectiveEqualsDirectSum) {
     for (int i = 0; i < 10; ++i) {
       points.push_back(expected + 1e-3 * AngleBias(rng.Normal(), rng.Normal(), rng.Normal()));
     }
+    // Beyond the small-angle series (|theta| > 0.05 rad), and straddling it.
+    points.push_back(AngleBias(0.1, -0.07, 0.2));
+    points.push_back(AngleBias(0.0499, -0.0501, 3.0));
     // Expanded about the nominal rotation and about the closed-form optimum.
     const Mat3 w_opt = SiteToAntenna(WithBias(c.nominal, expected)).transpose();
     const ReducedObjective about_nom(c.nominal, about_nominal, w_nominal);
@@ -77,6 +80,25 @@ TEST(Fit, ReducedObjectiveEqualsDirectSum) {
       EXPECT_NEAR(about_nom(theta), direct, kReducedRelTol * direct) << name;
     }
   }
+}
+
+TEST(Fit, ArrayReductionEqualsSampleBySample) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
+  const Mat3 w = SiteToAntenna(c.nominal).transpose();
+  AlignmentReduction one_by_one, arrays;
+  for (const FitTrack& t : c.tracks) {
+    std::vector<Vec3> antenna;
+    for (const Biconic& b : t.radar) antenna.push_back(BiconicToAntenna(b));
+    for (std::size_t k = 0; k < antenna.size(); ++k)
+      one_by_one.Add(antenna[k], t.reference_m[k], w);
+    arrays.Add(antenna, t.reference_m, w);
+  }
+  EXPECT_EQ(arrays.samples, one_by_one.samples);
+  EXPECT_DOUBLE_EQ(arrays.weight_sum, one_by_one.weight_sum);
+  EXPECT_LT((arrays.scatter - one_by_one.scatter).norm(), 1e-13 * one_by_one.scatter.norm());
+  EXPECT_LT((arrays.cross_error - one_by_one.cross_error).norm(),
+            1e-12 * one_by_one.cross_error.norm());
+  EXPECT_NEAR(arrays.objective_m2, one_by_one.objective_m2, 1e-12 * one_by_one.objective_m2);
 }
 
 TEST(Fit, NoiselessVectorRecoveredByBothSolvers) {

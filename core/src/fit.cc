@@ -15,11 +15,33 @@ namespace radalign::core {
 void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
                              const Mat3& reference_rotation, double weight) {
   const Vec3 e = reference_rotation * antenna_m - reference_m;
-  scatter.noalias() += weight * antenna_m * antenna_m.transpose();
-  cross_error.noalias() += weight * e * antenna_m.transpose();
+  const Vec3 wa = weight * antenna_m;
+  scatter.noalias() += wa * antenna_m.transpose();
+  cross_error.noalias() += e * wa.transpose();
   objective_m2 += weight * e.squaredNorm();
   weight_sum += weight;
   ++samples;
+}
+
+void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
+                             const Mat3& reference_rotation) {
+  // Local accumulators stay in registers; members would be stored and reloaded every sample, since
+  // the inputs might alias them.
+  const Mat3 w = reference_rotation;
+  Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
+  double j = 0.0;
+  for (std::size_t k = 0; k < antenna_m.size(); ++k) {
+    const Vec3 a = antenna_m[k];
+    const Vec3 e = w * a - reference_m[k];
+    s.noalias() += a * a.transpose();
+    e_sum.noalias() += e * a.transpose();
+    j += e.squaredNorm();
+  }
+  scatter += s;
+  cross_error += e_sum;
+  objective_m2 += j;
+  weight_sum += static_cast<double>(antenna_m.size());
+  samples += static_cast<std::int64_t>(antenna_m.size());
 }
 
 void AlignmentReduction::Merge(const AlignmentReduction& other) {
@@ -43,10 +65,39 @@ AlignmentReduction AlignmentReduction::About(const Mat3& from_rotation,
 
 ReducedObjective::ReducedObjective(const Orientation& nominal, const AlignmentReduction& about_w0,
                                    const Mat3& w0)
-    : nominal_(nominal), reduction_(about_w0), w0_(w0) {}
+    : nominal_(nominal),
+      reduction_(about_w0),
+      w0_(w0),
+      tilt_transpose_(EpsilonMatrix(nominal.epsilon_a_rad).transpose()),
+      nominal_cs_{Eigen::Vector2d(std::cos(nominal.epsilon_rad), std::sin(nominal.epsilon_rad)),
+                  Eigen::Vector2d(std::cos(nominal.tau_rad), std::sin(nominal.tau_rad)),
+                  Eigen::Vector2d(std::cos(nominal.beta_a_rad), std::sin(nominal.beta_a_rad))} {}
+
+namespace {
+
+// cos and sin of (n + x) from those of n. Biases are small, and for |x| <= 0.05 rad the Taylor
+// series to x^10 and x^11 are exact in double precision (the next terms are below 1e-24), which
+// costs a fraction of a libm sincos; Nelder-Mead evaluates this about 200 times per fit.
+Eigen::Vector2d AddAngle(const Eigen::Vector2d& n_cs, double nominal_rad, double x) {
+  if (!(std::abs(x) <= 0.05)) return {std::cos(nominal_rad + x), std::sin(nominal_rad + x)};
+  // Horner in x^2 with the coefficients 1/n! folded at compile time (a division chain is slow).
+  constexpr double c2 = 1.0 / 2, c4 = 1.0 / 24, c6 = 1.0 / 720, c8 = 1.0 / 40320,
+                   c10 = 1.0 / 3628800;
+  constexpr double s3 = 1.0 / 6, s5 = 1.0 / 120, s7 = 1.0 / 5040, s9 = 1.0 / 362880,
+                   s11 = 1.0 / 39916800;
+  const double x2 = x * x;
+  const double cos_x = 1.0 - x2 * (c2 - x2 * (c4 - x2 * (c6 - x2 * (c8 - x2 * c10))));
+  const double sin_x = x * (1.0 - x2 * (s3 - x2 * (s5 - x2 * (s7 - x2 * (s9 - x2 * s11)))));
+  return {n_cs[0] * cos_x - n_cs[1] * sin_x, n_cs[1] * cos_x + n_cs[0] * sin_x};
+}
+
+}  // namespace
 
 double ReducedObjective::operator()(const AngleBias& theta) const {
-  const Mat3 d = SiteToAntenna(WithBias(nominal_, theta)).transpose() - w0_;
+  const Mat3 platform = PlatformMatrix(AddAngle(nominal_cs_[0], nominal_.epsilon_rad, theta[0]),
+                                       AddAngle(nominal_cs_[1], nominal_.tau_rad, theta[1]),
+                                       AddAngle(nominal_cs_[2], nominal_.beta_a_rad, theta[2]));
+  const Mat3 d = platform.transpose() * tilt_transpose_ - w0_;  // A^T - W0
   return reduction_.objective_m2 + 2.0 * (d.cwiseProduct(reduction_.cross_error)).sum() +
          ((d * reduction_.scatter).cwiseProduct(d)).sum();
 }
@@ -203,7 +254,7 @@ std::string SamplePath(std::size_t track, std::size_t sample) {
   return "tracks[" + std::to_string(track) + "].samples[" + std::to_string(sample) + "]";
 }
 
-Status CheckTracks(const std::vector<FitTrack>& tracks) {
+Status CheckLengths(const std::vector<FitTrack>& tracks) {
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const FitTrack& t = tracks[i];
     if (t.reference_m.size() != t.radar.size()) {
@@ -216,14 +267,23 @@ Status CheckTracks(const std::vector<FitTrack>& tracks) {
                                      "]: " + std::to_string(t.time_s.size()) + " times but " +
                                      std::to_string(t.radar.size()) + " samples");
     }
-    for (std::size_t k = 0; k < t.radar.size(); ++k) {
-      if (const Status s = CheckBiconic(t.radar[k]); !s.ok()) {
-        return Status::InvalidArgument(SamplePath(i, k) + ": " + s.message());
-      }
-      if (!t.reference_m[k].allFinite()) {
-        return Status::InvalidArgument(SamplePath(i, k) + ": non-finite reference position");
-      }
-    }
+  }
+  return Status::Ok();
+}
+
+// The hot-loop test; CheckSample says why when it fails.
+bool ValidSample(const Biconic& b, const Vec3& reference_m) {
+  const double u = b.sin_phi_b, v = b.sin_phi_h;
+  return std::isfinite(b.range_m) && std::isfinite(u) && std::isfinite(v) && b.range_m > 0.0 &&
+         u * u + v * v <= 1.0 && reference_m.allFinite();
+}
+
+Status CheckSample(const FitTrack& t, std::size_t track, std::size_t k) {
+  if (const Status s = CheckBiconic(t.radar[k]); !s.ok()) {
+    return Status::InvalidArgument(SamplePath(track, k) + ": " + s.message());
+  }
+  if (!t.reference_m[k].allFinite()) {
+    return Status::InvalidArgument(SamplePath(track, k) + ": non-finite reference position");
   }
   return Status::Ok();
 }
@@ -236,47 +296,52 @@ double Rms(double sum_squares, std::int64_t n) {
 
 StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
                                   const FitOptions& options, bool include_residuals) {
-  if (const Status s = CheckTracks(tracks); !s.ok()) return s;
+  if (const Status s = CheckLengths(tracks); !s.ok()) return s;
   const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
 
+  // One pass converts, checks and reduces each sample; the antenna vectors are kept for the
+  // residuals, and each track's reduction about the nominal holds its exact RMS before.
+  FitSummary out;
+  out.tracks.resize(tracks.size());
   AlignmentReduction reduction;
-  for (const FitTrack& t : tracks) {
+  std::vector<std::vector<Vec3>> antenna(tracks.size());
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const FitTrack& t = tracks[i];
+    antenna[i].reserve(t.radar.size());
     for (std::size_t k = 0; k < t.radar.size(); ++k) {
-      reduction.Add(BiconicToAntenna(t.radar[k]), t.reference_m[k], w_nominal);
+      if (!ValidSample(t.radar[k], t.reference_m[k])) return CheckSample(t, i, k);
+      antenna[i].push_back(BiconicToAntenna(t.radar[k]));
     }
+    AlignmentReduction track_reduction;
+    track_reduction.Add(antenna[i], t.reference_m, w_nominal);
+    out.tracks[i].target_id = t.target_id;
+    out.tracks[i].samples = track_reduction.samples;
+    out.tracks[i].rms_before_m = Rms(track_reduction.objective_m2, track_reduction.samples);
+    reduction.Merge(track_reduction);
   }
   StatusOr<FitSolution> solved = SolveReduced(nominal, reduction, options);
   if (!solved.ok()) return solved.status();
 
-  FitSummary out;
   out.solution = std::move(solved).value();
   out.corrected = WithBias(nominal, out.solution.bias);
   const Mat3 w_hat = SiteToAntenna(out.corrected).transpose();
 
   // Residuals sample by sample: exact, where the reduced objective is only exact up to rounding.
-  double before_total = 0.0, after_total = 0.0;
-  out.tracks.reserve(tracks.size());
-  for (const FitTrack& t : tracks) {
-    TrackResidual r;
-    r.target_id = t.target_id;
-    r.samples = static_cast<std::int64_t>(t.radar.size());
-    if (include_residuals) r.residual_m.reserve(t.radar.size());
-    double before = 0.0, after = 0.0;
-    for (std::size_t k = 0; k < t.radar.size(); ++k) {
-      const Vec3 a = BiconicToAntenna(t.radar[k]);
-      const Vec3 e_after = w_hat * a - t.reference_m[k];
-      before += (w_nominal * a - t.reference_m[k]).squaredNorm();
-      after += e_after.squaredNorm();
-      if (include_residuals) r.residual_m.push_back(e_after);
+  double after_total = 0.0;
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    TrackResidual& r = out.tracks[i];
+    if (include_residuals) r.residual_m.reserve(antenna[i].size());
+    double after = 0.0;
+    for (std::size_t k = 0; k < antenna[i].size(); ++k) {
+      const Vec3 e = w_hat * antenna[i][k] - tracks[i].reference_m[k];
+      after += e.squaredNorm();
+      if (include_residuals) r.residual_m.push_back(e);
     }
-    r.rms_before_m = Rms(before, r.samples);
     r.rms_after_m = Rms(after, r.samples);
-    before_total += before;
     after_total += after;
-    out.tracks.push_back(std::move(r));
   }
   out.samples = reduction.samples;
-  out.rms_before_m = Rms(before_total, out.samples);
+  out.rms_before_m = Rms(reduction.objective_m2, out.samples);
   out.rms_after_m = Rms(after_total, out.samples);
   out.solution.objective_m2 = after_total;
   out.solution.covariance = GaussNewtonCovariance(

@@ -34,9 +34,27 @@ Mat3 TauMatrix(double tau_rad) {
   return m;
 }
 
+Mat3 PlatformMatrix(double epsilon_rad, double tau_rad, double beta_rad) {
+  return PlatformMatrix({std::cos(epsilon_rad), std::sin(epsilon_rad)},
+                        {std::cos(tau_rad), std::sin(tau_rad)},
+                        {std::cos(beta_rad), std::sin(beta_rad)});
+}
+
+Mat3 PlatformMatrix(const Eigen::Vector2d& epsilon_cs, const Eigen::Vector2d& tau_cs,
+                    const Eigen::Vector2d& beta_cs) {
+  const double ce = epsilon_cs[0], se = epsilon_cs[1];
+  const double ct = tau_cs[0], st = tau_cs[1];
+  const double cb = beta_cs[0], sb = beta_cs[1];
+  // A_tau A_eps = [ce se 0; -ct se ct ce st; st se -st ce ct], then rows 0 and 2 mix by A_beta.
+  Mat3 m;
+  m << cb * ce + sb * st * se, cb * se - sb * st * ce, sb * ct,  //
+      -ct * se, ct * ce, st,                                     //
+      -sb * ce + cb * st * se, -sb * se - cb * st * ce, cb * ct;
+  return m;
+}
+
 Mat3 SiteToAntenna(const Orientation& o) {
-  return EpsilonMatrix(o.epsilon_a_rad) * BetaMatrix(o.beta_a_rad) * TauMatrix(o.tau_rad) *
-         EpsilonMatrix(o.epsilon_rad);
+  return EpsilonMatrix(o.epsilon_a_rad) * PlatformMatrix(o.epsilon_rad, o.tau_rad, o.beta_a_rad);
 }
 
 namespace {

@@ -13,6 +13,7 @@
 
 #include <array>
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -31,6 +32,9 @@ struct AlignmentReduction {
 
   void Add(const Vec3& antenna_m, const Vec3& reference_m, const Mat3& reference_rotation,
            double weight = 1.0);
+  // The same for whole arrays (equal sizes, unit weights), about a third of the cost per sample.
+  void Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
+           const Mat3& reference_rotation);
   void Merge(const AlignmentReduction& other);  // both about the same W
   // The same statistics about another rotation W2: E2 = E + (W2 - W) S, J2 likewise; no data pass.
   AlignmentReduction About(const Mat3& from_rotation, const Mat3& to_rotation) const;
@@ -46,6 +50,9 @@ class ReducedObjective {
   Orientation nominal_;
   AlignmentReduction reduction_;
   Mat3 w0_;
+  Mat3 tilt_transpose_;  // A_eps_a^T: eps_a is not fitted
+  // cos and sin of the nominal eps, tau, beta_a, to add the angles of theta to.
+  std::array<Eigen::Vector2d, 3> nominal_cs_;
 };
 
 enum class Solver { kNelderMead, kClosedForm };

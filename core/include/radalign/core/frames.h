@@ -42,6 +42,12 @@ Mat3 BetaMatrix(double beta_rad);        // about Y
 Mat3 EpsilonMatrix(double epsilon_rad);  // about Z; the same form serves eps_a
 Mat3 TauMatrix(double tau_rad);          // about X
 
+// A_beta A_tau A_eps multiplied out: the platform part of A, which the fit rebuilds per evaluation.
+Mat3 PlatformMatrix(double epsilon_rad, double tau_rad, double beta_rad);
+// The same from each angle's cosine and sine.
+Mat3 PlatformMatrix(const Eigen::Vector2d& epsilon_cs, const Eigen::Vector2d& tau_cs,
+                    const Eigen::Vector2d& beta_cs);
+
 // A(eps, tau, beta_a; eps_a) = A_eps_a A_beta_a A_tau A_eps: site -> antenna (paper eq. 4).
 Mat3 SiteToAntenna(const Orientation& o);
 
