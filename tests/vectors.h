@@ -16,9 +16,11 @@
 
 namespace radalign::testing {
 
+#ifdef RADALIGN_VECTORS_DIR
 inline std::string VectorPath(const std::string& name) {
   return std::string(RADALIGN_VECTORS_DIR) + "/" + name;
 }
+#endif
 
 inline google::protobuf::Value LoadJson(const std::string& path) {
   std::ifstream in(path);
@@ -71,9 +73,9 @@ struct FitCase {
   const google::protobuf::Value& expected() const { return Field(json, "expected"); }
 };
 
-inline FitCase LoadFitCase(const std::string& name) {
+inline FitCase LoadFitCaseFile(const std::string& path) {
   FitCase c;
-  c.json = LoadJson(VectorPath(name));
+  c.json = LoadJson(path);
   const auto& request = Field(c.json, "request");
   c.nominal = OrientationOf(Field(request, "nominal"));
   for (const auto& t : Field(request, "tracks").list_value().values()) {
@@ -90,5 +92,9 @@ inline FitCase LoadFitCase(const std::string& name) {
   }
   return c;
 }
+
+#ifdef RADALIGN_VECTORS_DIR
+inline FitCase LoadFitCase(const std::string& name) { return LoadFitCaseFile(VectorPath(name)); }
+#endif
 
 }  // namespace radalign::testing
