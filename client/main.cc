@@ -41,6 +41,7 @@ constexpr int kExitUsage = 2;
 constexpr int kExitInterrupted = 130;  // 128 + SIGINT, as a shell reports it
 
 constexpr std::uint32_t kPaperDefaultRuns = 500;
+constexpr const char* kPaperCsvDir = "radalign-paper";  // --paper's --csv default
 constexpr int kMaxThreads = 4096;
 
 constexpr std::string_view kTopUsage = R"(usage: radalign <command> [options] [FILE|-]
@@ -84,12 +85,15 @@ options:
   --local               compute in-process (the default)
   --grpc HOST:PORT      ask a radalign server over gRPC (not available in this build yet)
   --http URL            ask a radalign server over HTTP (not available in this build yet)
-  --paper               the paper's scenario: 4 targets, 100 s at 10 Hz, report every 5 s
+  --paper               the paper's scenario: 4 targets, 100 s at 10 Hz, report every 5 s;
+                        prints the table and writes radalign-paper/*.csv unless --format or
+                        --csv say otherwise
   --runs N              Monte Carlo runs (overrides the request; --paper default 500)
   --threads N           worker threads for --local (default 0: every core)
   --print-request       print the request JSON and exit (edit it and run 'simulate FILE')
   --csv DIR             also write DIR/fig4.csv (RMS vs time) and DIR/fig3.csv (run 0's tracks)
-  --format json|table   the response JSON (default), or the RMS-vs-time table in arcseconds
+  --format json|table   the response JSON (default; table with --paper), or the RMS-vs-time
+                        table in arcseconds
   -h, --help            show this help
 )";
 
@@ -135,8 +139,8 @@ enum class OutputFormat { kJson, kTable };
 struct CommonOptions {
   bool help = false;
   TransportSpec transport;
-  OutputFormat format = OutputFormat::kJson;
-  std::optional<std::string> input;  // FILE, "-" or unset (standard input)
+  std::optional<OutputFormat> format;  // unset: the command's default
+  std::optional<std::string> input;    // FILE, "-" or unset (standard input)
 };
 
 struct SimulateOptions {
@@ -345,7 +349,7 @@ int RunFit(std::vector<std::string_view> args) {
   auto response = (*transport)->Fit(*request);
   if (!response.ok()) return Report(FromError(response.error()));
 
-  if (options->format == OutputFormat::kTable) {
+  if (options->format.value_or(OutputFormat::kJson) == OutputFormat::kTable) {
     WriteFitTable(*request, *response, std::cout);
     return kExitOk;
   }
@@ -424,12 +428,18 @@ int RunSimulate(std::vector<std::string_view> args) {
   auto transport = MakeTransport(options.common.transport);
   if (!transport.ok()) return Report(FromError(transport.error()));
 
+  // --paper reproduces the paper's figures: its table and CSV unless the flags say otherwise.
+  const OutputFormat format =
+      options.common.format.value_or(options.paper ? OutputFormat::kTable : OutputFormat::kJson);
+  std::optional<std::filesystem::path> csv_dir = options.csv_dir;
+  if (!csv_dir && options.paper) csv_dir = kPaperCsvDir;
+
   // Before the run, so that a bad directory does not cost a Monte Carlo.
-  if (options.csv_dir) {
+  if (csv_dir) {
     std::error_code ec;
-    std::filesystem::create_directories(*options.csv_dir, ec);
+    std::filesystem::create_directories(*csv_dir, ec);
     if (ec) {
-      return Report(Usage("--csv: " + options.csv_dir->string() + ": cannot create directory (" +
+      return Report(Usage("--csv: " + csv_dir->string() + ": cannot create directory (" +
                           ec.message() + ")"));
     }
   }
@@ -452,12 +462,16 @@ int RunSimulate(std::vector<std::string_view> args) {
     return Report(FromError(response.error()));
   }
 
-  if (options.csv_dir) {
-    if (auto error = WriteFigureCsv(*response, *options.csv_dir)) {
+  if (csv_dir) {
+    if (auto error = WriteFigureCsv(*response, *csv_dir)) {
       return Report({kExitFailure, "--csv: " + *error});
     }
+    if (!options.csv_dir) {
+      std::cerr << "radalign: wrote " << (*csv_dir / "fig4.csv").string() << " and "
+                << (*csv_dir / "fig3.csv").string() << "\n";
+    }
   }
-  if (options.common.format == OutputFormat::kTable) {
+  if (format == OutputFormat::kTable) {
     WriteSimulateTable(request, *response, std::cout);
     return kExitOk;
   }

@@ -146,7 +146,8 @@ class CliTest(unittest.TestCase):
 
     def test_paper_scenario_writes_the_figures(self):
         out_dir = os.path.join(self.tmp.name, "figures", "paper")  # created by --csv
-        result = run("simulate", "--local", "--paper", "--runs", "20", "--csv", out_dir)
+        result = run("simulate", "--local", "--paper", "--runs", "20", "--csv", out_dir,
+                     "--format", "json")
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertEqual(result.stderr, "")  # no progress line: stderr is not a terminal
         response = json.loads(result.stdout)
@@ -173,6 +174,16 @@ class CliTest(unittest.TestCase):
         self.assertEqual({r[0] for r in rows[1:]}, {"T1", "T2", "T3", "T4"})
         self.assertTrue(all(float(r[3]) > 0 for r in rows[1:]))
 
+    def test_paper_alone_prints_the_table_and_writes_the_csv(self):
+        result = subprocess.run([BINARY, "simulate", "--local", "--paper", "--runs", "4"],
+                                capture_output=True, text=True, timeout=TIMEOUT_S, check=False,
+                                cwd=self.tmp.name)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertIn("True misalignment", result.stdout)
+        self.assertIn("wrote radalign-paper/fig4.csv", result.stderr)
+        for name in ("fig3.csv", "fig4.csv"):
+            self.assertTrue(os.path.isfile(os.path.join(self.tmp.name, "radalign-paper", name)))
+
     def test_simulate_table_and_csv_together(self):
         out_dir = os.path.join(self.tmp.name, "csv")
         result = run("simulate", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
@@ -192,7 +203,7 @@ class CliTest(unittest.TestCase):
         self.assertEqual(len(request["reportTimesS"]), 20)
         path = self.write("paper.json", printed.stdout)
         from_file = run("simulate", path)
-        from_paper = run("simulate", "--local", "--paper", "--runs", "5")
+        from_paper = run("simulate", "--local", "--paper", "--runs", "5", "--format", "json")
         self.assertEqual(from_file.returncode, 0, from_file.stderr)
         self.assertEqual(from_paper.returncode, 0, from_paper.stderr)
         self.assertEqual(from_file.stdout, from_paper.stdout)
