@@ -94,7 +94,6 @@ TEST(Fit, ArrayReductionEqualsSampleBySample) {
     arrays.Add(antenna, t.reference_m, w);
   }
   EXPECT_EQ(arrays.samples, one_by_one.samples);
-  EXPECT_DOUBLE_EQ(arrays.weight_sum, one_by_one.weight_sum);
   EXPECT_LT((arrays.scatter - one_by_one.scatter).norm(), 1e-13 * one_by_one.scatter.norm());
   EXPECT_LT((arrays.cross_error - one_by_one.cross_error).norm(),
             1e-12 * one_by_one.cross_error.norm());

@@ -19,7 +19,6 @@ void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
   scatter.noalias() += wa * antenna_m.transpose();
   cross_error.noalias() += e * wa.transpose();
   objective_m2 += weight * e.squaredNorm();
-  weight_sum += weight;
   ++samples;
 }
 
@@ -40,7 +39,6 @@ void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Ve
   scatter += s;
   cross_error += e_sum;
   objective_m2 += j;
-  weight_sum += static_cast<double>(antenna_m.size());
   samples += static_cast<std::int64_t>(antenna_m.size());
 }
 
@@ -48,7 +46,6 @@ void AlignmentReduction::Merge(const AlignmentReduction& other) {
   scatter += other.scatter;
   cross_error += other.cross_error;
   objective_m2 += other.objective_m2;
-  weight_sum += other.weight_sum;
   samples += other.samples;
 }
 

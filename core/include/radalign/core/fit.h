@@ -27,7 +27,6 @@ struct AlignmentReduction {
   Mat3 scatter = Mat3::Zero();      // S = sum w a a^T, m^2
   Mat3 cross_error = Mat3::Zero();  // E = sum w (W a - b) a^T, m^2
   double objective_m2 = 0.0;        // J_W = sum w |W a - b|^2
-  double weight_sum = 0.0;
   std::int64_t samples = 0;
 
   void Add(const Vec3& antenna_m, const Vec3& reference_m, const Mat3& reference_rotation,
