@@ -4,7 +4,6 @@
 #include <cmath>
 #include <exception>
 #include <new>
-#include <numbers>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -26,9 +25,6 @@ constexpr double kDefaultRateHz = 10.0;
 constexpr std::uint32_t kDefaultRuns = 1;
 // The Kalman filter starts from two-point differencing, so a target needs two samples.
 constexpr double kMinSamplesPerTarget = 2;
-
-constexpr double kRadPerArcsec = std::numbers::pi / 648000.0;  // ALIGNMENT.md: 1" = pi/648000 rad
-constexpr double kRadPerDeg = std::numbers::pi / 180.0;
 
 #define RADALIGN_RETURN_IF_ERROR(expr)       \
   do {                                       \
@@ -258,6 +254,7 @@ void ToProto(const core::Vec3& v, v1::SiteVector* out) {
 }
 
 void ToProto(const core::FitTrack& t, v1::Track* out) {
+  out->set_target_id(t.target_id);
   out->mutable_time_s()->Add(t.time_s.begin(), t.time_s.end());
   for (const auto& b : t.radar) {
     out->add_range_m(b.range_m);
@@ -297,13 +294,6 @@ v1::FitResponse ToProto(const core::FitSummary& s) {
     }
   }
   return out;
-}
-
-std::string TargetId(std::size_t index) {
-  // Appending, not "T" + to_string(): GCC 12 warns falsely on the latter (-Wrestrict, PR 105329).
-  std::string id = "T";
-  id += std::to_string(index + 1);
-  return id;
 }
 
 void ToProto(const std::string& target_id, const core::TargetSeries& series,
@@ -548,7 +538,8 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
     const core::FirstRun& first = result->first_run;
     if (request.include_tracks()) {
       for (std::size_t i = 0; i < first.series.size() && i < first.estimates.size(); ++i) {
-        ToProto(TargetId(i), first.series[i], first.estimates[i], out.add_tracks());
+        ToProto(first.fit_tracks[i].target_id, first.series[i], first.estimates[i],
+                out.add_tracks());
       }
     }
     v1::FitRequest* fit_request = out.mutable_fit_request();
@@ -557,7 +548,6 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
     for (std::size_t i = 0; i < first.fit_tracks.size(); ++i) {
       v1::Track* track = fit_request->add_tracks();
       ToProto(first.fit_tracks[i], track);
-      track->set_target_id(TargetId(i));
     }
     out.set_monte_carlo_runs(settings.runs);
     return out;
@@ -568,11 +558,11 @@ v1::SimulateRequest PaperScenario(std::uint32_t runs) {
   v1::SimulateRequest r;
   r.mutable_nominal()->set_epsilon_rad(0.0);
   r.mutable_nominal()->set_tau_rad(0.0);
-  r.mutable_nominal()->set_beta_a_rad(30.0 * kRadPerDeg);
-  r.mutable_nominal()->set_epsilon_a_rad(15.0 * kRadPerDeg);
-  r.mutable_true_bias()->set_epsilon_rad(100.152 * kRadPerArcsec);
-  r.mutable_true_bias()->set_tau_rad(-50.565 * kRadPerArcsec);
-  r.mutable_true_bias()->set_beta_a_rad(-415.685 * kRadPerArcsec);
+  r.mutable_nominal()->set_beta_a_rad(30.0 * core::kRadPerDeg);
+  r.mutable_nominal()->set_epsilon_a_rad(15.0 * core::kRadPerDeg);
+  r.mutable_true_bias()->set_epsilon_rad(100.152 / core::kArcsecPerRad);
+  r.mutable_true_bias()->set_tau_rad(-50.565 / core::kArcsecPerRad);
+  r.mutable_true_bias()->set_beta_a_rad(-415.685 / core::kArcsecPerRad);
   r.set_random_targets(4);
   r.set_duration_s(100.0);
   r.set_rate_hz(10.0);
