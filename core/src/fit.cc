@@ -268,13 +268,6 @@ Status CheckLengths(const std::vector<FitTrack>& tracks) {
   return Status::Ok();
 }
 
-// The hot-loop test; CheckSample says why when it fails.
-bool ValidSample(const Biconic& b, const Vec3& reference_m) {
-  const double u = b.sin_phi_b, v = b.sin_phi_h;
-  return std::isfinite(b.range_m) && std::isfinite(u) && std::isfinite(v) && b.range_m > 0.0 &&
-         u * u + v * v <= 1.0 && reference_m.allFinite();
-}
-
 Status CheckSample(const FitTrack& t, std::size_t track, std::size_t k) {
   if (const Status s = CheckBiconic(t.radar[k]); !s.ok()) {
     return Status::InvalidArgument(SamplePath(track, k) + ": " + s.message());
@@ -306,7 +299,7 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
     const FitTrack& t = tracks[i];
     antenna[i].reserve(t.radar.size());
     for (std::size_t k = 0; k < t.radar.size(); ++k) {
-      if (!ValidSample(t.radar[k], t.reference_m[k])) return CheckSample(t, i, k);
+      if (!IsValidBiconic(t.radar[k]) || !t.reference_m[k].allFinite()) return CheckSample(t, i, k);
       antenna[i].push_back(BiconicToAntenna(t.radar[k]));
     }
     AlignmentReduction track_reduction;

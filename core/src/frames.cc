@@ -90,14 +90,12 @@ std::array<Mat3, 3> SiteToAntennaDerivatives(const Orientation& o) {
 }
 
 Status CheckBiconic(const Biconic& b) {
+  if (IsValidBiconic(b)) return Status::Ok();
   if (!std::isfinite(b.range_m) || !std::isfinite(b.sin_phi_b) || !std::isfinite(b.sin_phi_h)) {
     return Status::InvalidArgument("non-finite value");
   }
   if (b.range_m <= 0.0) return Status::InvalidArgument("range_m must be > 0");
-  if (b.sin_phi_b * b.sin_phi_b + b.sin_phi_h * b.sin_phi_h > 1.0) {
-    return Status::InvalidArgument("sin_phi_b^2 + sin_phi_h^2 > 1");
-  }
-  return Status::Ok();
+  return Status::InvalidArgument("sin_phi_b^2 + sin_phi_h^2 > 1");  // the only rule left
 }
 
 Vec3 DirectionCosines(double sin_phi_b, double sin_phi_h) {

@@ -31,7 +31,8 @@ struct AlignmentReduction {
 
   void Add(const Vec3& antenna_m, const Vec3& reference_m, const Mat3& reference_rotation,
            double weight = 1.0);
-  // The same for whole arrays (equal sizes, unit weights), about a third of the cost per sample.
+  // The same for whole arrays (equal sizes, unit weights); cheaper per sample, since the sums
+  // stay in registers.
   void Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
            const Mat3& reference_rotation);
   void Merge(const AlignmentReduction& other);  // both about the same W

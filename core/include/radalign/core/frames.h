@@ -11,6 +11,7 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cmath>
 #include <numbers>
 
 #include "radalign/core/status.h"
@@ -66,7 +67,14 @@ struct BiconicRates {
   double sin_phi_h_rate_per_s = 0.0;
 };
 
-// Checks R > 0, u^2 + v^2 <= 1 and finiteness; the message names the violated rule.
+// R > 0, u^2 + v^2 <= 1 and finite: the test for hot loops, inline so that it costs no call.
+inline bool IsValidBiconic(const Biconic& b) {
+  const double u = b.sin_phi_b, v = b.sin_phi_h;
+  return std::isfinite(b.range_m) && std::isfinite(u) && std::isfinite(v) && b.range_m > 0.0 &&
+         u * u + v * v <= 1.0;
+}
+
+// The same check with a message that names the violated rule.
 Status CheckBiconic(const Biconic& b);
 
 // p = [sqrt(1 - u^2 - v^2), u, v]. Requires u^2 + v^2 <= 1 (clamped at the rim against rounding).
