@@ -10,3 +10,14 @@ add_executable(radalign_bench_fit_file bench_fit_file.cc)
 target_include_directories(radalign_bench_fit_file PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(radalign_bench_fit_file PRIVATE radalign::core protobuf::libprotobuf
                                                       radalign::warnings)
+
+# One FitRequest JSON file -> a gRPC-framed request body for h2load (bench/load.py).
+add_executable(radalign_bench_grpc_frame grpc_frame.cc)
+target_link_libraries(radalign_bench_grpc_frame PRIVATE radalign::api radalign::warnings)
+
+if(RADALIGN_BUILD_TESTS)
+  # The peer service and the framer are measuring instruments: check them (not their speed).
+  add_test(NAME bench_tools_test
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/bench_tools_test.py
+                   $<TARGET_FILE:radalign_bench_grpc_frame> ${RADALIGN_VECTORS_DIR})
+endif()

@@ -52,24 +52,31 @@ def site_to_antenna(eps, tau, beta_a, eps_a):
     return epsilon_matrix(eps_a) @ beta_matrix(beta_a) @ tau_matrix(tau) @ epsilon_matrix(eps)
 
 
-def load(path):
-    with open(path) as f:
-        case = json.load(f)
-    request = case["request"]
-    n = request["nominal"]
+def arrays_from_request(request):
+    """(nominal, a, b) of a FitRequest in proto3 JSON: a_k = R_k p(u_k, v_k), b_k the reference."""
+    n = request.get("nominal", {})
     nominal = (n.get("epsilonRad", 0.0), n.get("tauRad", 0.0), n.get("betaARad", 0.0),
                n.get("epsilonARad", 0.0))
     a, b = [], []
     for t in request["tracks"]:
-        r = np.asarray(t["rangeM"])
-        u = np.asarray(t["sinPhiB"])
-        v = np.asarray(t["sinPhiH"])
+        r = np.asarray(t["rangeM"], dtype=float)
+        u = np.asarray(t["sinPhiB"], dtype=float)
+        v = np.asarray(t["sinPhiH"], dtype=float)
         p = np.stack([np.sqrt(1.0 - u * u - v * v), u, v], axis=1)
         a.append(r[:, None] * p)
-        b.append(np.stack([t["refNorthM"], t["refUpM"], t["refEastM"]], axis=1))
+        b.append(np.stack([np.asarray(t["refNorthM"], dtype=float),
+                           np.asarray(t["refUpM"], dtype=float),
+                           np.asarray(t["refEastM"], dtype=float)], axis=1))
+    return nominal, np.concatenate(a), np.concatenate(b)
+
+
+def load(path):
+    with open(path) as f:
+        case = json.load(f)
+    nominal, a, b = arrays_from_request(case["request"])
     e = case["expected"]["biasRad"]
     expected = np.array([e["epsilonRad"], e["tauRad"], e["betaARad"]])
-    return nominal, np.concatenate(a), np.concatenate(b), expected
+    return nominal, a, b, expected
 
 
 def fit(nominal, a, b):
