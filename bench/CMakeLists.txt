@@ -21,3 +21,10 @@ if(RADALIGN_BUILD_TESTS)
            COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/bench_tools_test.py
                    $<TARGET_FILE:radalign_bench_grpc_frame> ${RADALIGN_VECTORS_DIR})
 endif()
+
+# The stages of one Fit request in-process (decode, validate, fit, encode), for "Service load".
+add_executable(radalign_bench_api bench_api.cc)
+target_compile_definitions(radalign_bench_api
+                           PRIVATE RADALIGN_VECTORS_DIR="${PROJECT_SOURCE_DIR}/../shared/vectors")
+target_link_libraries(radalign_bench_api PRIVATE radalign::api radalign::core
+                                                 benchmark::benchmark radalign::warnings)
