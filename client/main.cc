@@ -1,20 +1,24 @@
 // radalign: the command line of the alignment service (API.md "Operations").
 //
-//   radalign fit      [transport] [--format json|table] [FILE|-]
-//   radalign simulate [transport] [--paper] [--runs N] [--threads N] [--print-request] [--csv DIR]
-//                     [--format json|table] [FILE|-]
+//   radalign fit      [transport] [--deadline-s S] [--format json|table] [FILE|-]
+//   radalign simulate [transport] [--deadline-s S] [--paper] [--runs N] [--threads N]
+//                     [--print-request] [--csv DIR] [--format json|table] [FILE|-]
+//   radalign health   [--grpc HOST:PORT | --http URL] [--deadline-s S]
 //
-// Requests and responses are proto3 JSON. Exit status: 0 success; 1 a failure that is not the
-// caller's (internal error, cancelled); 2 bad input or usage, with one line on stderr naming the
-// field and the reason.
+// transport: --grpc HOST:PORT (the default, 127.0.0.1:50051 or $RADALIGN_ADDRESS), --http URL or
+// --local. Requests and responses are proto3 JSON. Exit status: 0 success; 1 a failure that is
+// not the caller's (internal error, unreachable server, deadline, not serving); 2 bad input or
+// usage, with one line on stderr naming the field and the reason; 130 interrupted.
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
 #include <charconv>
+#include <cmath>
 #include <csignal>
 #include <cstdint>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <functional>
@@ -43,6 +47,7 @@ constexpr int kExitInterrupted = 130;  // 128 + SIGINT, as a shell reports it
 constexpr std::uint32_t kPaperDefaultRuns = 500;
 constexpr const char* kPaperCsvDir = "radalign-paper";  // --paper's --csv default
 constexpr int kMaxThreads = 4096;
+constexpr double kMaxDeadlineS = 365.0 * 24 * 3600;
 
 constexpr std::string_view kTopUsage = R"(usage: radalign <command> [options] [FILE|-]
 
@@ -52,39 +57,49 @@ Requests and responses are proto3 JSON (radalign.v1); angles in radians, lengths
 commands:
   fit        fit the biases to the tracks of a FitRequest
   simulate   simulate targets, track and fit them over Monte Carlo runs (paper Fig. 3, 4)
+  health     ask a radalign server whether it is serving
+
+The commands ask a radalign server over gRPC at 127.0.0.1:50051 (or $RADALIGN_ADDRESS) unless
+--grpc HOST:PORT, --http URL or --local (compute in-process) says otherwise.
 
 options:
   -h, --help     show this help; 'radalign <command> --help' for a command's options
   --version      print the version
 
-Exit status: 0 success, 1 failure, 2 bad input or usage.
+Exit status: 0 success, 1 failure, 2 bad input or usage, 130 interrupted.
 )";
 
 constexpr std::string_view kFitUsage =
-    R"(usage: radalign fit [--local] [--format json|table] [FILE|-]
+    R"(usage: radalign fit [--grpc HOST:PORT | --http URL | --local] [--deadline-s S]
+                    [--format json|table] [FILE|-]
 
 Reads a FitRequest (proto3 JSON) from FILE, or from standard input for '-', and writes the
 FitResponse JSON to standard output.
 
 options:
-  --local               compute in-process (the default)
-  --grpc HOST:PORT      ask a radalign server over gRPC (not available in this build yet)
-  --http URL            ask a radalign server over HTTP (not available in this build yet)
+  --grpc HOST:PORT      ask a radalign server over gRPC (the default: $RADALIGN_ADDRESS,
+                        else 127.0.0.1:50051)
+  --http URL            ask a radalign server over HTTP/JSON, e.g. http://127.0.0.1:8080
+  --local               compute in-process, without a server
+  --deadline-s S        give up on a server after S seconds (default 60; 0: no deadline)
   --format json|table   the response JSON (default), or a summary in arcseconds and degrees
   -h, --help            show this help
 )";
 
 constexpr std::string_view kSimulateUsage =
-    R"(usage: radalign simulate [--local] [--paper] [--runs N] [--threads N] [--print-request]
+    R"(usage: radalign simulate [--grpc HOST:PORT | --http URL | --local] [--deadline-s S]
+                         [--paper] [--runs N] [--threads N] [--print-request]
                          [--csv DIR] [--format json|table] [FILE|-]
 
 Reads a SimulateRequest (proto3 JSON) from FILE, or from standard input for '-', or builds the
 paper's scenario with --paper, and writes the SimulateResponse JSON to standard output.
 
 options:
-  --local               compute in-process (the default)
-  --grpc HOST:PORT      ask a radalign server over gRPC (not available in this build yet)
-  --http URL            ask a radalign server over HTTP (not available in this build yet)
+  --grpc HOST:PORT      ask a radalign server over gRPC (the default: $RADALIGN_ADDRESS,
+                        else 127.0.0.1:50051)
+  --http URL            ask a radalign server over HTTP/JSON, e.g. http://127.0.0.1:8080
+  --local               compute in-process, without a server
+  --deadline-s S        give up on a server after S seconds (default 60; 0: no deadline)
   --paper               the paper's scenario: 4 targets, 100 s at 10 Hz, report every 5 s;
                         prints the table and writes radalign-paper/*.csv unless --format or
                         --csv say otherwise
@@ -94,6 +109,20 @@ options:
   --csv DIR             also write DIR/fig4.csv (RMS vs time) and DIR/fig3.csv (run 0's tracks)
   --format json|table   the response JSON (default; table with --paper), or the RMS-vs-time
                         table in arcseconds
+  -h, --help            show this help
+)";
+
+constexpr std::string_view kHealthUsage =
+    R"(usage: radalign health [--grpc HOST:PORT | --http URL] [--deadline-s S]
+
+Asks a radalign server whether it serves: grpc.health.v1.Health/Check over gRPC (the default:
+$RADALIGN_ADDRESS, else 127.0.0.1:50051), or GET /healthz and /readyz over HTTP. Prints one line
+with the answer. Exit status: 0 serving; 1 not serving, unreachable or no answer in time.
+
+options:
+  --grpc HOST:PORT      the server's gRPC address
+  --http URL            the server's HTTP base URL, e.g. http://127.0.0.1:8080
+  --deadline-s S        give up after S seconds (default 60; 0: no deadline)
   -h, --help            show this help
 )";
 
@@ -136,9 +165,18 @@ int Report(const Failure& failure) {
 
 enum class OutputFormat { kJson, kTable };
 
+// gRPC to $RADALIGN_ADDRESS, else to the default address.
+TransportSpec DefaultTransport() {
+  TransportSpec spec;
+  if (const char* address = std::getenv("RADALIGN_ADDRESS"); address != nullptr && *address) {
+    spec.address = address;
+  }
+  return spec;
+}
+
 struct CommonOptions {
   bool help = false;
-  TransportSpec transport;
+  TransportSpec transport = DefaultTransport();
   std::optional<OutputFormat> format;  // unset: the command's default
   std::optional<std::string> input;    // FILE, "-" or unset (standard input)
 };
@@ -157,6 +195,15 @@ std::optional<T> ParseInteger(std::string_view text) {
   T value{};
   const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
   if (ec != std::errc() || end != text.data() + text.size()) return std::nullopt;
+  return value;
+}
+
+// A finite, non-negative number of seconds, at most a year (a deadline, not a date).
+std::optional<double> ParseSeconds(std::string_view text) {
+  double value = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), value);
+  if (ec != std::errc() || end != text.data() + text.size()) return std::nullopt;
+  if (!std::isfinite(value) || value < 0 || value > kMaxDeadlineS) return std::nullopt;
   return value;
 }
 
@@ -206,13 +253,24 @@ api::Result<bool> ParseCommonFlag(ArgumentReader& reader, const ArgumentReader::
   if (arg.name == "-h" || arg.name == "--help") {
     options.help = true;
   } else if (arg.name == "--local") {
-    options.transport = {TransportSpec::Kind::kLocal, ""};
+    options.transport.kind = TransportSpec::Kind::kLocal;
+    options.transport.address.clear();
   } else if (arg.name == "--grpc" || arg.name == "--http") {
     auto address = reader.Value(arg);
     if (!address.ok()) return address.error();
-    options.transport = {
-        arg.name == "--grpc" ? TransportSpec::Kind::kGrpc : TransportSpec::Kind::kHttp,
-        std::move(address).value()};
+    if (address->empty()) return api::InvalidArgument(std::string(arg.name) + ": empty address");
+    options.transport.kind =
+        arg.name == "--grpc" ? TransportSpec::Kind::kGrpc : TransportSpec::Kind::kHttp;
+    options.transport.address = std::move(address).value();
+  } else if (arg.name == "--deadline-s") {
+    auto text = reader.Value(arg);
+    if (!text.ok()) return text.error();
+    const auto seconds = ParseSeconds(*text);
+    if (!seconds) {
+      return api::InvalidArgument("--deadline-s: '" + *text +
+                                  "' is not a number of seconds >= 0 (0: no deadline)");
+    }
+    options.transport.deadline_s = *seconds;
   } else if (arg.name == "--format") {
     auto format = reader.Value(arg);
     if (!format.ok()) return format.error();
@@ -357,6 +415,37 @@ int RunFit(std::vector<std::string_view> args) {
   return kExitOk;
 }
 
+int RunHealth(std::vector<std::string_view> args) {
+  ArgumentReader reader(std::move(args));
+  CommonOptions options;
+  while (!reader.done()) {
+    const auto next = reader.Next();
+    if (!next) continue;
+    if (!next->is_flag) {
+      return Report(
+          Usage("unexpected argument '" + std::string(next->name) + "': health takes no FILE"));
+    }
+    if (next->name == "--format") return Report(FromError(UnknownFlag("health", next->name)));
+    auto known = ParseCommonFlag(reader, *next, options);
+    if (!known.ok()) return Report(FromError(known.error()));
+    if (!*known) return Report(FromError(UnknownFlag("health", next->name)));
+  }
+  if (options.help) {
+    std::cout << kHealthUsage;
+    return kExitOk;
+  }
+  if (options.transport.kind == TransportSpec::Kind::kLocal) {
+    return Report(Usage("--local: health checks a server; use --grpc HOST:PORT or --http URL"));
+  }
+  auto transport = MakeTransport(options.transport);
+  if (!transport.ok()) return Report(FromError(transport.error()));
+  auto report = (*transport)->Health();
+  // A server that cannot say that it serves (unreachable, no answer in time) is not serving.
+  if (!report.ok()) return Report({kExitFailure, report.error().message});
+  std::cout << report->detail << "\n";
+  return report->serving ? kExitOk : kExitFailure;
+}
+
 // Ctrl-C asks the Monte Carlo to stop; a second one kills as usual (SA_RESETHAND).
 std::atomic<bool> g_interrupted{false};
 static_assert(std::atomic<bool>::is_always_lock_free, "set from a signal handler");
@@ -494,6 +583,7 @@ int Main(int argc, char** argv) {
   }
   if (command == "fit") return RunFit(std::move(rest));
   if (command == "simulate") return RunSimulate(std::move(rest));
+  if (command == "health") return RunHealth(std::move(rest));
   return Report(Usage("unknown command '" + std::string(command) + "'; see 'radalign --help'"));
 }
 

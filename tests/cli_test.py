@@ -1,5 +1,7 @@
 #!/usr/bin/env python3
-"""End-to-end tests of the `radalign` command line (--local), standard library only.
+"""End-to-end tests of the `radalign` command line, standard library only: the computation
+in-process (--local), and how the remote transports fail without a server (tests/e2e runs them
+against a real one).
 
 usage: cli_test.py RADALIGN_BINARY VECTORS_DIR
 """
@@ -8,6 +10,7 @@ import glob
 import json
 import math
 import os
+import socket
 import subprocess
 import sys
 import tempfile
@@ -29,9 +32,16 @@ FIG3_COLUMNS = ["target_id", "kind", "time_s", "range_m", "sin_phi_b", "sin_phi_
 TIMEOUT_S = 300
 
 
-def run(*args, stdin=None):
+def run(*args, stdin=None, env=None):
     return subprocess.run([BINARY, *args], input=stdin, capture_output=True, text=True,
-                          timeout=TIMEOUT_S, check=False)
+                          timeout=TIMEOUT_S, check=False, env=env)
+
+
+def closed_port():
+    """A loopback port that nothing listens on (just released by the kernel)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def load_vector(path):
@@ -70,7 +80,7 @@ class CliTest(unittest.TestCase):
 
     def test_help_exits_zero(self):
         for args in (["--help"], ["-h"], ["fit", "--help"], ["simulate", "--help"],
-                     ["simulate", "-h"]):
+                     ["simulate", "-h"], ["health", "--help"]):
             result = run(*args)
             self.assertEqual(result.returncode, 0, args)
             self.assertTrue(result.stdout.startswith("usage: radalign"), args)
@@ -101,7 +111,7 @@ class CliTest(unittest.TestCase):
 
     def test_fit_reads_stdin_and_prints_a_table(self):
         text = json.dumps(self.noiseless_request())
-        result = run("fit", "--format", "table", "-", stdin=text)
+        result = run("fit", "--local", "--format", "table", "-", stdin=text)
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertIn("beta_a", result.stdout)
         self.assertIn("-415.685", result.stdout)  # the bias in arcseconds
@@ -135,12 +145,67 @@ class CliTest(unittest.TestCase):
         self.assert_bad_input(run("simulate", "--runs", "many", "--paper"), "--runs")
         self.assert_bad_input(run("simulate", "--paper", missing), "--paper")
 
-    def test_remote_transports_are_not_in_this_build(self):
+    # --- remote transports without a server -----------------------------------------------------
+
+    def assert_failure(self, result, *fragments):
+        """Exit 1 (not the caller's fault) and one stderr line containing every fragment."""
+        self.assertEqual(result.returncode, 1, result.stderr)
+        lines = result.stderr.splitlines()
+        self.assertEqual(len(lines), 1, f"expected one line, got {lines!r}")
+        for fragment in fragments:
+            self.assertIn(fragment, lines[0])
+        self.assertEqual(result.stdout, "")
+
+    def test_default_transport_is_grpc_at_radalign_address(self):
         request = self.write("request.json", self.noiseless_request())
-        self.assert_bad_input(run("fit", "--grpc", "127.0.0.1:50051", request), "--grpc",
-                              "not available")
-        self.assert_bad_input(run("simulate", "--http", "http://127.0.0.1:8080", "--paper"),
-                              "--http", "not available")
+        address = f"127.0.0.1:{closed_port()}"
+        env = dict(os.environ, RADALIGN_ADDRESS=address)
+        self.assert_failure(run("fit", request, env=env), f"--grpc {address}", "UNAVAILABLE")
+        self.assert_failure(run("simulate", "--paper", "--runs", "2", env=env),
+                            f"--grpc {address}", "UNAVAILABLE")
+        self.assert_failure(run("health", env=env), f"--grpc {address}", "UNAVAILABLE")
+        # Without RADALIGN_ADDRESS the documented default address.
+        env.pop("RADALIGN_ADDRESS")
+        result = run("fit", "--deadline-s", "5", request, env=env)
+        if result.returncode == 0:  # a server really listens there
+            self.assertIn("bias", json.loads(result.stdout))
+        else:
+            self.assertIn("--grpc 127.0.0.1:50051", result.stderr)
+
+    def test_unreachable_servers_exit_1(self):
+        request = self.write("request.json", self.noiseless_request())
+        port = closed_port()
+        self.assert_failure(run("fit", "--grpc", f"127.0.0.1:{port}", request), "UNAVAILABLE")
+        url = f"http://127.0.0.1:{port}"
+        self.assert_failure(run("fit", "--http", url, request), f"--http {url}", "connect")
+        self.assert_failure(run("health", "--http", url), "connect")
+        self.assert_failure(run("health", "--grpc", f"127.0.0.1:{port}"), "UNAVAILABLE")
+
+    def test_deadline_ends_a_call_that_gets_no_answer(self):
+        request = self.write("request.json", self.noiseless_request())
+        with socket.socket() as silent:  # accepts connections (kernel backlog), never answers
+            silent.bind(("127.0.0.1", 0))
+            silent.listen(8)
+            port = silent.getsockname()[1]
+            for transport in (["--grpc", f"127.0.0.1:{port}"], ["--http", f"http://127.0.0.1:{port}"]):
+                with self.subTest(transport=transport[0]):
+                    result = subprocess.run([BINARY, "fit", *transport, "--deadline-s", "0.3",
+                                             request], capture_output=True, text=True,
+                                            timeout=30, check=False)
+                    self.assert_failure(result, "DEADLINE_EXCEEDED", "--deadline-s 0.3")
+
+    def test_bad_transport_flags_exit_2(self):
+        request = self.write("request.json", self.noiseless_request())
+        self.assert_bad_input(run("fit", "--http", "https://127.0.0.1:8443", request),
+                              "--http", "only http://")
+        self.assert_bad_input(run("fit", "--http", "http://127.0.0.1:99999", request),
+                              "--http", "port '99999'")
+        self.assert_bad_input(run("fit", "--grpc", "", request), "--grpc: empty address")
+        self.assert_bad_input(run("fit", "--deadline-s", "soon", request), "--deadline-s")
+        self.assert_bad_input(run("fit", "--deadline-s", "-1", request), "--deadline-s")
+        self.assert_bad_input(run("health", "--local"), "--local", "health checks a server")
+        self.assert_bad_input(run("health", request), "health takes no FILE")
+        self.assert_bad_input(run("health", "--format", "json"), "--format")
 
     # --- simulate -------------------------------------------------------------------------------
 
@@ -186,7 +251,7 @@ class CliTest(unittest.TestCase):
 
     def test_simulate_table_and_csv_together(self):
         out_dir = os.path.join(self.tmp.name, "csv")
-        result = run("simulate", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
+        result = run("simulate", "--local", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
                      "--format", "table")
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertIn("True misalignment", result.stdout)
@@ -202,7 +267,7 @@ class CliTest(unittest.TestCase):
         self.assertEqual(request["monteCarloRuns"], 5)
         self.assertEqual(len(request["reportTimesS"]), 20)
         path = self.write("paper.json", printed.stdout)
-        from_file = run("simulate", path)
+        from_file = run("simulate", "--local", path)
         from_paper = run("simulate", "--local", "--paper", "--runs", "5", "--format", "json")
         self.assertEqual(from_file.returncode, 0, from_file.stderr)
         self.assertEqual(from_paper.returncode, 0, from_paper.stderr)
@@ -211,9 +276,9 @@ class CliTest(unittest.TestCase):
     def test_bad_simulate_request_exits_2(self):
         request = json.loads(run("simulate", "--paper", "--print-request").stdout)
         request["reportTimesS"][3] = 250
-        self.assert_bad_input(run("simulate", self.write("sim.json", request)),
+        self.assert_bad_input(run("simulate", "--local", self.write("sim.json", request)),
                               "report_times_s[3]", "after the end")
-        self.assert_bad_input(run("simulate", "--runs", "1000000", "--paper"),
+        self.assert_bad_input(run("simulate", "--local", "--runs", "1000000", "--paper"),
                               "monte_carlo_runs")
 
 
