@@ -14,6 +14,8 @@ namespace {
 
 // A sample belongs to report time T when it was taken at t <= T (times are multiples of 1/rate).
 constexpr double kTimeSlack_s = 1e-9;
+// Run i's outliers come from StreamSeed(StreamSeed(seed, i), kOutlierStream), apart from its noise.
+constexpr std::uint64_t kOutlierStream = 1;
 
 std::size_t CountUpTo(const std::vector<double>& time_s, double report_time_s) {
   return static_cast<std::size_t>(
@@ -62,7 +64,7 @@ void AddToReduction(const SmoothedTrack& track, std::size_t first_measurement,
                     const Mat3& w_nominal, AlignmentReduction* reduction) {
   for (std::size_t j = begin; j < end; ++j) {
     reduction->Add(BiconicToAntenna(PositionOf(track.state[j])),
-                   series.truth_site_m[j + first_measurement], w_nominal);
+                   series.reference_m[j + first_measurement], w_nominal);
   }
 }
 
@@ -74,8 +76,10 @@ struct RunOutcome {
 RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
                    const TrackerOptions& tracker, std::uint64_t run, FirstRun* first) {
   RunOutcome out;
-  Rng rng(StreamSeed(options.seed, run));
-  StatusOr<std::vector<TargetSeries>> series = SimulateMeasurements(scenario, &rng);
+  const std::uint64_t run_seed = StreamSeed(options.seed, run);
+  Rng rng(run_seed);
+  Rng outlier_rng(StreamSeed(run_seed, kOutlierStream));
+  StatusOr<std::vector<TargetSeries>> series = SimulateMeasurements(scenario, &rng, &outlier_rng);
   if (!series.ok()) {
     out.status = series.status();
     return out;
@@ -132,7 +136,7 @@ RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
       for (std::size_t j = 0; j < track.state.size(); ++j) {
         fit_track.time_s.push_back(track.time_s[j]);
         fit_track.radar.push_back(PositionOf(track.state[j]));
-        fit_track.reference_m.push_back(s.truth_site_m[j + estimates[i].first_measurement]);
+        fit_track.reference_m.push_back(s.reference_m[j + estimates[i].first_measurement]);
       }
       first->estimates.push_back(std::move(track));
       first->fit_tracks.push_back(std::move(fit_track));
@@ -169,11 +173,16 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
   tracker.noise = scenario.noise;
 
   // The bound and the sample counts come from the noiseless truth, the same in every run.
-  StatusOr<std::vector<TargetSeries>> truth = SimulateMeasurements(scenario, nullptr);
+  // The bound is of the clean data: outliers are left out of the truth.
+  Scenario clean = scenario;
+  clean.outliers.fraction = 0.0;
+  StatusOr<std::vector<TargetSeries>> truth = SimulateMeasurements(clean, nullptr);
   if (!truth.ok()) return truth.status();
   MonteCarloResult result;
   {
-    AngleFisherInformation fisher(WithBias(scenario.nominal, scenario.true_bias), scenario.noise);
+    Orientation true_orientation = WithBias(scenario.nominal, scenario.true_bias);
+    true_orientation.epsilon_a_rad += scenario.sensor_bias.epsilon_a_rad;
+    AngleFisherInformation fisher(true_orientation, scenario.noise);
     std::vector<std::size_t> added(truth->size(), 0);
     for (double report_time : options.report_times_s) {
       RmsPoint point;
@@ -181,7 +190,8 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
       for (std::size_t i = 0; i < truth->size(); ++i) {
         const TargetSeries& s = (*truth)[i];
         const std::size_t count = CountUpTo(s.time_s, report_time);
-        for (std::size_t k = added[i]; k < count; ++k) fisher.Add(s.truth_site_m[k]);
+        for (std::size_t k = added[i]; k < count; ++k)
+          fisher.Add(s.truth_site_m[k] - scenario.sensor_bias.site_offset_m);
         added[i] = count;
         // The filter's track starts at the second measurement.
         const std::size_t skipped = options.source == TrackSource::kRaw ? 0 : 1;

@@ -52,17 +52,77 @@ std::vector<TargetMotion> DrawTargets(int count, const Orientation& nominal, dou
   return targets;
 }
 
-StatusOr<std::vector<TargetSeries>> SimulateMeasurements(const Scenario& scenario, Rng* rng) {
+FullBias TrueFullBias(const Scenario& scenario) {
+  const SensorBias& b = scenario.sensor_bias;
+  FullBias out = FullBias::Zero();
+  out[Index(Parameter::kEpsilon)] = scenario.true_bias[0];
+  out[Index(Parameter::kTau)] = scenario.true_bias[1];
+  out[Index(Parameter::kBetaA)] = scenario.true_bias[2];
+  out[Index(Parameter::kEpsilonA)] = b.epsilon_a_rad;
+  out[Index(Parameter::kRangeBias)] = b.range_bias_m;
+  out[Index(Parameter::kRangeGain)] = b.range_gain;
+  out[Index(Parameter::kTimeBias)] = b.time_bias_s;
+  out[Index(Parameter::kSiteNorth)] = b.site_offset_m[0];
+  out[Index(Parameter::kSiteUp)] = b.site_offset_m[1];
+  out[Index(Parameter::kSiteEast)] = b.site_offset_m[2];
+  return out;
+}
+
+namespace {
+
+Status CheckExtendedModel(const Scenario& scenario, const Rng* outlier_rng) {
+  const SensorBias& b = scenario.sensor_bias;
+  if (!std::isfinite(scenario.true_bias.sum()) || !std::isfinite(b.epsilon_a_rad)) {
+    return Status::InvalidArgument("true bias: non-finite angle");
+  }
+  if (!std::isfinite(b.range_bias_m)) return Status::InvalidArgument("range_bias_m: not finite");
+  if (!(b.range_gain > -1.0) || !std::isfinite(b.range_gain)) {
+    return Status::InvalidArgument("range_gain: must be > -1 and finite");
+  }
+  if (!std::isfinite(b.time_bias_s)) return Status::InvalidArgument("time_bias_s: not finite");
+  if (!b.site_offset_m.allFinite()) return Status::InvalidArgument("site_offset_m: not finite");
+  const OutlierModel& o = scenario.outliers;
+  if (!(o.fraction >= 0.0 && o.fraction < 1.0)) {
+    return Status::InvalidArgument("outliers.fraction: must lie in [0, 1)");
+  }
+  if (!(o.scale_m >= 0.0) || !std::isfinite(o.scale_m)) {
+    return Status::InvalidArgument("outliers.scale_m: must be >= 0 and finite");
+  }
+  if (o.fraction > 0.0 && outlier_rng == nullptr) {
+    return Status::InvalidArgument("outliers.fraction: > 0 needs an outlier stream");
+  }
+  return Status::Ok();
+}
+
+// Uniform on the unit sphere: a normalised standard normal vector.
+Vec3 RandomDirection(Rng& rng) {
+  for (;;) {
+    const Vec3 n(rng.Normal(), rng.Normal(), rng.Normal());
+    const double norm = n.norm();
+    if (norm > 1e-12) return n / norm;
+  }
+}
+
+}  // namespace
+
+StatusOr<std::vector<TargetSeries>> SimulateMeasurements(const Scenario& scenario, Rng* rng,
+                                                         Rng* outlier_rng) {
   if (!(scenario.duration_s > 0.0) || !std::isfinite(scenario.duration_s)) {
     return Status::InvalidArgument("duration_s: must be > 0 and finite");
   }
   if (!(scenario.rate_hz > 0.0) || !std::isfinite(scenario.rate_hz)) {
     return Status::InvalidArgument("rate_hz: must be > 0 and finite");
   }
+  if (const Status st = CheckExtendedModel(scenario, outlier_rng); !st.ok()) return st;
   const int n = SampleCount(scenario.duration_s, scenario.rate_hz);
   if (n < 1) return Status::InvalidArgument("duration_s * rate_hz: gives no sample");
-  const Mat3 a = SiteToAntenna(WithBias(scenario.nominal, scenario.true_bias));
+  const SensorBias& bias = scenario.sensor_bias;
+  Orientation true_orientation = WithBias(scenario.nominal, scenario.true_bias);
+  true_orientation.epsilon_a_rad += bias.epsilon_a_rad;
+  const Mat3 a = SiteToAntenna(true_orientation);
+  const double gain = 1.0 + bias.range_gain;
   const MeasurementNoise& noise = scenario.noise;
+  const OutlierModel& outliers = scenario.outliers;
 
   std::vector<TargetSeries> out(scenario.targets.size());
   for (std::size_t i = 0; i < scenario.targets.size(); ++i) {
@@ -73,19 +133,24 @@ StatusOr<std::vector<TargetSeries>> SimulateMeasurements(const Scenario& scenari
     TargetSeries& s = out[i];
     s.time_s.reserve(n);
     s.truth_site_m.reserve(n);
+    s.reference_m.reserve(n);
     s.truth.reserve(n);
     s.truth_rates.reserve(n);
     s.measured.reserve(n);
     for (int k = 0; k < n; ++k) {
       const double t = k / scenario.rate_hz;
-      const Vec3 r_m = target.position_m + target.velocity_mps * t;
-      const Vec3 r_a = a * r_m;
+      const Vec3 r_m = target.position_m + target.velocity_mps * (t - bias.time_bias_s);
+      // The antenna sees the target from its true phase centre.
+      const Vec3 r_a = a * (r_m - bias.site_offset_m);
       if (!InBiconicDomain(r_a)) {
         return Status::InvalidArgument(
             "targets[" + std::to_string(i) +
             "]: behind the antenna (xa < 0) at t = " + std::to_string(t) + " s");
       }
-      const Biconic truth = AntennaToBiconic(r_a);
+      Biconic truth = AntennaToBiconic(r_a);
+      truth.range_m = gain * truth.range_m + bias.range_bias_m;
+      BiconicRates rates = SiteToBiconicRates(a, r_m - bias.site_offset_m, target.velocity_mps);
+      rates.range_rate_mps *= gain;
       Biconic measured = truth;
       if (rng != nullptr) {
         measured.range_m += noise.sigma_range_m * rng->Normal();
@@ -97,10 +162,16 @@ StatusOr<std::vector<TargetSeries>> SimulateMeasurements(const Scenario& scenari
                                        "]: sample at t = " + std::to_string(t) +
                                        " s leaves the biconic domain (" + st.message() + ")");
       }
+      Vec3 reference = target.position_m + target.velocity_mps * t;
+      if (outliers.fraction > 0.0 && outlier_rng->Uniform() < outliers.fraction) {
+        reference += outliers.scale_m * RandomDirection(*outlier_rng);
+        s.outlier_samples.push_back(k);
+      }
       s.time_s.push_back(t);
       s.truth_site_m.push_back(r_m);
+      s.reference_m.push_back(reference);
       s.truth.push_back(truth);
-      s.truth_rates.push_back(SiteToBiconicRates(a, r_m, target.velocity_mps));
+      s.truth_rates.push_back(rates);
       s.measured.push_back(measured);
     }
   }
