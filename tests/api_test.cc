@@ -152,6 +152,55 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
       {"unknown input",
        [](auto& r) { r.mutable_options()->set_input(static_cast<v1::TrackInput>(9)); },
        "options.input: unknown value 9"},
+      // Extended model.
+      {"unknown parameter",
+       [](auto& r) {
+         r.mutable_options()->add_parameters(v1::EPSILON);
+         r.mutable_options()->add_parameters(static_cast<v1::Parameter>(12));
+       },
+       "options.parameters[1]: unknown value 12"},
+      {"repeated parameter",
+       [](auto& r) {
+         for (const auto p : {v1::EPSILON, v1::TAU, v1::RANGE_BIAS, v1::TAU}) {
+           r.mutable_options()->add_parameters(p);
+         }
+       },
+       "options.parameters[3]: TAU repeated (first at options.parameters[1])"},
+      {"unknown loss", [](auto& r) { r.mutable_options()->set_loss(static_cast<v1::Loss>(3)); },
+       "options.loss: unknown value 3"},
+      {"robust loss with a negative scale",
+       [](auto& r) {
+         r.mutable_options()->set_loss(v1::CAUCHY);
+         r.mutable_options()->set_loss_scale(-2.0);
+       },
+       "options.loss_scale: must be > 0, or 0 (unset) for a scale picked from the data, got -2"},
+      {"scale without a robust loss", [](auto& r) { r.mutable_options()->set_loss_scale(3.0); },
+       "options.loss_scale: must be 0 (unset) with loss SQUARED, got 3"},
+      {"NaN loss scale",
+       [](auto& r) {
+         r.mutable_options()->set_loss(v1::HUBER);
+         r.mutable_options()->set_loss_scale(kNaN);
+       },
+       "options.loss_scale: must be finite"},
+      {"zero range sigma",
+       [](auto& r) {
+         r.mutable_options()->mutable_noise()->set_sigma_sin_phi_b(0.002);
+         r.mutable_options()->mutable_noise()->set_sigma_sin_phi_h(0.002);
+       },
+       "options.noise.sigma_range_m: must be > 0, got 0"},
+      {"negative sine sigma",
+       [](auto& r) {
+         r.mutable_options()->mutable_noise()->set_sigma_range_m(50.0);
+         r.mutable_options()->mutable_noise()->set_sigma_sin_phi_b(-0.002);
+       },
+       "options.noise.sigma_sin_phi_b: must be > 0"},
+      {"infinite sine sigma",
+       [](auto& r) {
+         r.mutable_options()->mutable_noise()->set_sigma_range_m(50.0);
+         r.mutable_options()->mutable_noise()->set_sigma_sin_phi_b(0.002);
+         r.mutable_options()->mutable_noise()->set_sigma_sin_phi_h(kInf);
+       },
+       "options.noise.sigma_sin_phi_h: must be finite"},
   };
   for (const FitCase& c : cases) {
     v1::FitRequest request = ValidFitRequest();
@@ -285,6 +334,45 @@ TEST(ApiValidation, EachSimulateRuleNamesTheField) {
        "fit.input: unknown value 4"},
       {"unknown smoother", [](auto& r) { r.set_smoother(static_cast<v1::Smoother>(3)); },
        "smoother: unknown value 3"},
+      // Extended model: the injected truth and the fit's new options.
+      {"epsilon_a bias NaN", [](auto& r) { r.set_true_bias_epsilon_a_rad(kNaN); },
+       "true_bias_epsilon_a_rad: must be finite"},
+      {"range bias infinite", [](auto& r) { r.set_true_range_bias_m(-kInf); },
+       "true_range_bias_m: must be finite"},
+      {"range gain -1", [](auto& r) { r.set_true_range_gain(-1.0); },
+       "true_range_gain: must be > -1 (the range reads (1 + k) R + dR), got -1"},
+      {"range gain NaN", [](auto& r) { r.set_true_range_gain(kNaN); },
+       "true_range_gain: must be finite"},
+      {"time bias NaN", [](auto& r) { r.set_true_time_bias_s(kNaN); },
+       "true_time_bias_s: must be finite"},
+      {"site offset infinite", [](auto& r) { r.mutable_true_site_offset_m()->set_up(kInf); },
+       "true_site_offset_m.up: must be finite"},
+      {"outlier fraction 1", [](auto& r) { r.set_outlier_fraction(1.0); },
+       "outlier_fraction: must lie in [0, 1), got 1"},
+      {"outlier fraction negative", [](auto& r) { r.set_outlier_fraction(-0.05); },
+       "outlier_fraction: must lie in [0, 1), got -0.05"},
+      {"outlier fraction NaN", [](auto& r) { r.set_outlier_fraction(kNaN); },
+       "outlier_fraction: must be finite"},
+      {"outlier scale negative", [](auto& r) { r.set_outlier_scale_m(-3e3); },
+       "outlier_scale_m: must be >= 0, got -3000"},
+      {"repeated fit parameter",
+       [](auto& r) {
+         r.mutable_fit()->add_parameters(v1::SITE_UP);
+         r.mutable_fit()->add_parameters(v1::SITE_UP);
+       },
+       "fit.parameters[1]: SITE_UP repeated (first at fit.parameters[0])"},
+      {"fit robust loss with an infinite scale",
+       [](auto& r) {
+         r.mutable_fit()->set_loss(v1::HUBER);
+         r.mutable_fit()->set_loss_scale(-kInf);
+       },
+       "fit.loss_scale: must be finite"},
+      {"fit noise sigma zero",
+       [](auto& r) {
+         r.mutable_fit()->mutable_noise()->set_sigma_range_m(50.0);
+         r.mutable_fit()->mutable_noise()->set_sigma_sin_phi_b(0.002);
+       },
+       "fit.noise.sigma_sin_phi_h: must be > 0, got 0"},
       {"negative process noise", [](auto& r) { r.set_process_noise_m2_per_s3(-1.0); },
        "process_noise_m2_per_s3: must be >= 0"},
       // Limits: well-formed but too much work or memory for one request.
@@ -506,6 +594,60 @@ TEST(ApiConversion, TrackInputAndSmootherSelectTheSource) {
     ExpectSameBias(response->rms_vs_time(1).rms_error(), expected->rms_vs_time[1].rms_error,
                    "rms_error");
   }
+}
+
+TEST(ApiConversion, SimulateInjectsTheExtendedTruth) {
+  v1::SimulateRequest request = SmallSimulateRequest();
+  request.mutable_fit()->set_input(v1::RAW);
+  request.set_true_bias_epsilon_a_rad(40.0 / core::kArcsecPerRad);
+  request.set_true_range_bias_m(30.0);
+  request.set_true_range_gain(-150e-6);
+  request.set_true_time_bias_s(0.04);
+  request.mutable_true_site_offset_m()->set_north(9.0);
+  request.mutable_true_site_offset_m()->set_up(-2.0);
+  request.mutable_true_site_offset_m()->set_east(4.0);
+  request.set_outlier_fraction(0.05);  // outlier_scale_m unset: 5 km
+  const auto response = Simulate(request);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+
+  core::Scenario scenario = ScenarioOf(request);
+  scenario.sensor_bias = {.epsilon_a_rad = 40.0 / core::kArcsecPerRad,
+                          .range_bias_m = 30.0,
+                          .range_gain = -150e-6,
+                          .time_bias_s = 0.04,
+                          .site_offset_m = core::Vec3(9.0, -2.0, 4.0)};
+  scenario.outliers = {.fraction = 0.05, .scale_m = 5e3};
+  scenario.targets = core::DrawTargets(4, scenario.nominal, 10.0, 1);
+  core::MonteCarloOptions options;
+  options.runs = 3;
+  options.report_times_s = {5.0, 10.0};
+  options.source = core::TrackSource::kRaw;
+  const auto expected = core::RunMonteCarlo(scenario, options);
+  ASSERT_TRUE(expected.ok()) << expected.status().message();
+  ExpectSameBias(response->rms_vs_time(1).rms_error(), expected->rms_vs_time[1].rms_error,
+                 "rms_error");
+  const core::FirstRun& first = expected->first_run;
+  ASSERT_EQ(response->tracks_size(), 4);
+  EXPECT_EQ(response->tracks(2).true_range_m(5), first.series[2].truth[5].range_m);
+  EXPECT_EQ(response->tracks(2).measured_sin_phi_b(5), first.series[2].measured[5].sin_phi_b);
+  // Run 0's Fit request carries the references as the reference source gave them, outliers too.
+  int outliers = 0;
+  for (int i = 0; i < 4; ++i) {
+    const v1::Track& track = response->fit_request().tracks(i);
+    const core::TargetSeries& series = first.series[i];
+    ASSERT_EQ(track.ref_north_m_size(), static_cast<int>(series.reference_m.size()));
+    for (int k = 0; k < track.ref_north_m_size(); ++k) {
+      EXPECT_EQ(track.ref_north_m(k), series.reference_m[k][0]);
+      EXPECT_EQ(track.ref_east_m(k), series.reference_m[k][2]);
+    }
+    for (const int k : series.outlier_samples) {
+      const core::Vec3 moved = series.reference_m[k] - series.truth_site_m[k] -
+                               0.04 * scenario.targets[i].velocity_mps;  // b(t) - b(t - dt)
+      EXPECT_NEAR(moved.norm(), 5e3, 1e-6);
+      ++outliers;
+    }
+  }
+  EXPECT_GT(outliers, 0);  // 400 samples at 5%
 }
 
 TEST(ApiConversion, SimulateDefaults) {

@@ -1,5 +1,6 @@
 #include "api/alignment_api.h"
 
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <exception>
@@ -94,6 +95,32 @@ MaybeError CheckSiteVector(std::string_view path, const v1::SiteVector& v) {
   return CheckFinite(Field(path, "east"), v.east());
 }
 
+MaybeError CheckNoise(std::string_view path, const v1::NoiseModel& noise) {
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(Field(path, "sigma_range_m"), noise.sigma_range_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(Field(path, "sigma_sin_phi_b"), noise.sigma_sin_phi_b()));
+  return CheckPositive(Field(path, "sigma_sin_phi_h"), noise.sigma_sin_phi_h());
+}
+
+// Known values, each at most once; whether the set is observable is core's call (it needs the
+// data).
+MaybeError CheckParameters(std::string_view path,
+                           const google::protobuf::RepeatedField<int>& parameters) {
+  constexpr int kNotSeen = -1;
+  std::array<int, v1::Parameter_ARRAYSIZE> first_at;
+  first_at.fill(kNotSeen);
+  for (int i = 0; i < parameters.size(); ++i) {
+    const int p = parameters.Get(i);
+    const std::string item = Indexed(path, static_cast<std::size_t>(i));
+    if (!v1::Parameter_IsValid(p)) return Invalid(item, "unknown value " + std::to_string(p));
+    if (first_at[p] != kNotSeen) {
+      return Invalid(item, v1::Parameter_Name(p) + " repeated (first at " +
+                               Indexed(path, static_cast<std::size_t>(first_at[p])) + ")");
+    }
+    first_at[p] = i;
+  }
+  return std::nullopt;
+}
+
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
   // Proto3 enums are open: an unknown number survives parsing and must be refused here.
   if (!v1::Solver_IsValid(o.solver())) {
@@ -109,6 +136,22 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
   if (!v1::TrackInput_IsValid(o.input())) {
     return Invalid(Field(path, "input"), "unknown value " + std::to_string(o.input()));
   }
+  RADALIGN_RETURN_IF_ERROR(CheckParameters(Field(path, "parameters"), o.parameters()));
+  if (!v1::Loss_IsValid(o.loss())) {
+    return Invalid(Field(path, "loss"), "unknown value " + std::to_string(o.loss()));
+  }
+  const std::string scale_path = Field(path, "loss_scale");
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(scale_path, o.loss_scale()));
+  if (o.loss() == v1::SQUARED && o.loss_scale() != 0.0) {
+    return Invalid(scale_path, "must be 0 (unset) with loss SQUARED, got " + Num(o.loss_scale()) +
+                                   "; the scale belongs to HUBER and CAUCHY");
+  }
+  // Zero with a robust loss is the documented default: a scale picked from the data.
+  if (o.loss_scale() < 0.0) {
+    return Invalid(scale_path, "must be > 0, or 0 (unset) for a scale picked from the data, got " +
+                                   Num(o.loss_scale()));
+  }
+  if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
   return std::nullopt;
 }
 
@@ -339,6 +382,20 @@ SimulateSettings Settings(const v1::SimulateRequest& r) {
   return s;
 }
 
+// The paper's fit is the default; anything of the extended model takes the extended fit.
+bool WantsExtendedFit(const v1::FitOptions& o) {
+  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
+         o.loss() != v1::SQUARED || o.has_noise();
+}
+
+MaybeError CheckExtendedFitAvailable(std::string_view path, const v1::FitOptions& o) {
+  if (!WantsExtendedFit(o)) return std::nullopt;
+  return Error{ErrorCode::kUnimplemented,
+               std::string(path) +
+                   ": the extended model (parameters, LEVENBERG_MARQUARDT, loss, noise) is not "
+                   "available in this build yet"};
+}
+
 core::TrackSource Source(const v1::SimulateRequest& r) {
   if (r.fit().input() == v1::RAW) return core::TrackSource::kRaw;
   if (r.smoother() == v1::RTS_SMOOTHER) return core::TrackSource::kSmoothed;
@@ -418,13 +475,24 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                              std::to_string(limits.max_samples_per_run));
   }
 
-  if (request.has_noise()) {
-    RADALIGN_RETURN_IF_ERROR(CheckPositive("noise.sigma_range_m", request.noise().sigma_range_m()));
-    RADALIGN_RETURN_IF_ERROR(
-        CheckPositive("noise.sigma_sin_phi_b", request.noise().sigma_sin_phi_b()));
-    RADALIGN_RETURN_IF_ERROR(
-        CheckPositive("noise.sigma_sin_phi_h", request.noise().sigma_sin_phi_h()));
+  if (request.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise("noise", request.noise()));
+
+  RADALIGN_RETURN_IF_ERROR(
+      CheckFinite("true_bias_epsilon_a_rad", request.true_bias_epsilon_a_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_range_bias_m", request.true_range_bias_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_range_gain", request.true_range_gain()));
+  if (!(request.true_range_gain() > -1.0)) {
+    return Invalid("true_range_gain", "must be > -1 (the range reads (1 + k) R + dR), got " +
+                                          Num(request.true_range_gain()));
   }
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_time_bias_s", request.true_time_bias_s()));
+  RADALIGN_RETURN_IF_ERROR(CheckSiteVector("true_site_offset_m", request.true_site_offset_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("outlier_fraction", request.outlier_fraction()));
+  if (!(request.outlier_fraction() >= 0.0 && request.outlier_fraction() < 1.0)) {
+    return Invalid("outlier_fraction",
+                   "must lie in [0, 1), got " + Num(request.outlier_fraction()));
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative("outlier_scale_m", request.outlier_scale_m()));
 
   if (request.monte_carlo_runs() > limits.max_simulate_runs) {
     return ResourceExhausted("monte_carlo_runs: " + std::to_string(request.monte_carlo_runs()) +
@@ -460,6 +528,9 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = ValidateFitRequest(request, limits)) return *std::move(error);
+  if (auto error = CheckExtendedFitAvailable("options", request.options())) {
+    return *std::move(error);
+  }
   return Guarded([&]() -> Result<v1::FitResponse> {
     std::vector<core::FitTrack> tracks;
     tracks.reserve(request.tracks_size());
@@ -474,12 +545,20 @@ Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits)
 Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
                                       const SimulateControl& control, const Limits& limits) {
   if (auto error = ValidateSimulateRequest(request, limits)) return *std::move(error);
+  if (auto error = CheckExtendedFitAvailable("fit", request.fit())) return *std::move(error);
   return Guarded([&]() -> Result<v1::SimulateResponse> {
     const SimulateSettings settings = Settings(request);
 
     core::Scenario scenario;
     scenario.nominal = ToCore(request.nominal());
     scenario.true_bias = ToCore(request.true_bias());
+    scenario.sensor_bias = {.epsilon_a_rad = request.true_bias_epsilon_a_rad(),
+                            .range_bias_m = request.true_range_bias_m(),
+                            .range_gain = request.true_range_gain(),
+                            .time_bias_s = request.true_time_bias_s(),
+                            .site_offset_m = ToCore(request.true_site_offset_m())};
+    scenario.outliers.fraction = request.outlier_fraction();
+    if (request.outlier_scale_m() > 0.0) scenario.outliers.scale_m = request.outlier_scale_m();
     scenario.duration_s = settings.duration_s;
     scenario.rate_hz = settings.rate_hz;
     if (request.has_noise()) {
