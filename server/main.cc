@@ -1,0 +1,69 @@
+// radalign-server: the alignment service over gRPC and HTTP/JSON (API.md "Operations").
+//
+// Prints "grpc listening on HOST:PORT" and "http listening on HOST:PORT" on stdout once both serve
+// (tests parse them). SIGTERM or SIGINT starts the graceful shutdown (Server::Shutdown) and the
+// process exits 0. Exit status 2: bad flags or environment; 1: cannot start.
+#include <signal.h>
+
+#include <cstdlib>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "service/options.h"
+#include "service/request_log.h"
+#include "service/server.h"
+
+namespace {
+
+int Main(int argc, char** argv) {
+  using radalign::service::ParsedCommandLine;
+  const std::vector<std::string> args(argv + 1, argv + argc);
+  auto parsed = radalign::service::ParseCommandLine(
+      args, [](const std::string& name) -> std::optional<std::string> {
+        const char* value = std::getenv(name.c_str());
+        if (value == nullptr) return std::nullopt;
+        return std::string(value);
+      });
+  if (!parsed.ok()) {
+    std::cerr << "radalign-server: " << parsed.error().message << "\n";
+    return 2;
+  }
+  if (parsed->action == ParsedCommandLine::Action::kHelp) {
+    std::cout << radalign::service::Usage();
+    return 0;
+  }
+  if (parsed->action == ParsedCommandLine::Action::kVersion) {
+    std::cout << "radalign-server " << RADALIGN_VERSION << "\n";
+    return 0;
+  }
+
+  // The signals are taken by sigwait below; every thread started from here on inherits the mask.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);
+
+  auto server = radalign::service::Server::Start(parsed->options);
+  if (!server.ok()) {
+    std::cerr << "radalign-server: " << server.error().message << "\n";
+    return 1;
+  }
+  std::cout << "grpc listening on " << (*server)->grpc_address() << "\n"
+            << "http listening on " << (*server)->http_address() << std::endl;
+
+  int signal_number = 0;
+  sigwait(&stop_signals, &signal_number);
+  radalign::service::LogEvent("info", std::string(signal_number == SIGTERM ? "SIGTERM" : "SIGINT") +
+                                          ": draining for up to " +
+                                          std::to_string(parsed->options.drain_timeout_s) + " s");
+  (*server)->Shutdown(std::chrono::duration<double>(parsed->options.drain_timeout_s));
+  radalign::service::LogEvent("info", "stopped");
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) { return Main(argc, argv); }

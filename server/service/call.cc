@@ -1,0 +1,84 @@
+#include "service/call.h"
+
+#include <string>
+#include <utility>
+
+namespace radalign::service {
+
+std::shared_ptr<CallToken> InFlight::Begin(Clock::time_point deadline) {
+  auto* token = new CallToken(deadline);
+  {
+    std::lock_guard lock(mutex_);
+    calls_.insert(token);
+  }
+  return std::shared_ptr<CallToken>(token, [this](CallToken* t) { End(t); });
+}
+
+void InFlight::End(CallToken* token) {
+  {
+    std::lock_guard lock(mutex_);
+    calls_.erase(token);
+  }
+  delete token;
+  idle_.notify_all();
+}
+
+bool InFlight::WaitIdle(Clock::time_point until) {
+  std::unique_lock lock(mutex_);
+  return idle_.wait_until(lock, until, [this] { return calls_.empty(); });
+}
+
+void InFlight::CancelAll() {
+  std::lock_guard lock(mutex_);
+  for (CallToken* token : calls_) token->Cancel();
+}
+
+std::size_t InFlight::count() const {
+  std::lock_guard lock(mutex_);
+  return calls_.size();
+}
+
+api::Error Stopped(const CallToken& token) {
+  if (token.expired()) return {api::ErrorCode::kDeadlineExceeded, "deadline exceeded"};
+  return {api::ErrorCode::kCancelled, "request cancelled"};
+}
+
+api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
+                                        const ComputeOptions& options, CallReport* report) {
+  if (token.CheckDeadline()) return Stopped(token);
+  const auto start = Clock::now();
+  auto response = api::Fit(request, options.limits);
+  report->compute_s = SecondsSince(start);
+  if (!response.ok()) return response;
+  report->samples = response->samples();
+  report->evaluations = response->evaluations();
+  // The fit has no cancellation point; a caller that gave up meanwhile gets no result.
+  if (token.CheckDeadline()) return Stopped(token);
+  return response;
+}
+
+api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& request,
+                                                  CallToken& token, const ComputeOptions& options,
+                                                  CallReport* report) {
+  report->runs = request.monte_carlo_runs();
+  if (token.CheckDeadline()) return Stopped(token);
+  api::SimulateControl control;
+  control.threads = options.simulate_threads;
+  control.cancel = token.flag();
+  // Called after every run: the deadline is checked as often as the cancel flag is read.
+  control.progress = [&token](int /*done*/, int /*total*/) { token.CheckDeadline(); };
+  const auto start = Clock::now();
+  auto response = api::Simulate(request, control, options.limits);
+  report->compute_s = SecondsSince(start);
+  if (!response.ok()) {
+    if (response.error().code == api::ErrorCode::kCancelled && token.cancelled()) {
+      return Stopped(token);
+    }
+    return response;
+  }
+  if (token.CheckDeadline()) return Stopped(token);
+  report->runs = response->monte_carlo_runs();
+  return response;
+}
+
+}  // namespace radalign::service

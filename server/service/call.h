@@ -1,0 +1,103 @@
+// What one request carries through the service, whichever transport brought it: a cancellation
+// token with the caller's deadline, the registry of calls in flight that a graceful shutdown drains
+// and then cancels, and the transport-neutral compute step over the API layer (api::Fit,
+// api::Simulate) that both adapters run on the worker pool.
+#pragma once
+
+#include <atomic>
+#include <chrono>
+#include <condition_variable>
+#include <cstddef>
+#include <cstdint>
+#include <memory>
+#include <mutex>
+#include <unordered_set>
+
+#include "api/alignment_api.h"
+#include "api/error.h"
+#include "radalign/v1/alignment.pb.h"
+
+namespace radalign::service {
+
+using Clock = std::chrono::steady_clock;
+
+// Set when the caller cancels, the deadline passes or the server gives up draining; read by the
+// Monte Carlo between runs (api::SimulateControl.cancel).
+class CallToken {
+ public:
+  explicit CallToken(Clock::time_point deadline = Clock::time_point::max()) : deadline_(deadline) {}
+
+  void Cancel() { cancelled_.store(true); }
+  bool cancelled() const { return cancelled_.load(); }
+  bool expired() const { return Clock::now() >= deadline_; }
+  // Cancels once the deadline has passed; true when the call should stop.
+  bool CheckDeadline() {
+    if (!cancelled() && expired()) Cancel();
+    return cancelled();
+  }
+  const std::atomic<bool>* flag() const { return &cancelled_; }
+  Clock::time_point deadline() const { return deadline_; }
+
+ private:
+  std::atomic<bool> cancelled_{false};
+  const Clock::time_point deadline_;
+};
+
+// The calls in flight. A token unregisters itself when its last owner lets go of it, so a call is
+// in flight from Begin until the transport has finished with it (response handed over).
+class InFlight {
+ public:
+  InFlight() = default;
+  InFlight(const InFlight&) = delete;
+  InFlight& operator=(const InFlight&) = delete;
+
+  std::shared_ptr<CallToken> Begin(Clock::time_point deadline = Clock::time_point::max());
+  // True when none is left by `until`.
+  bool WaitIdle(Clock::time_point until);
+  void CancelAll();
+  std::size_t count() const;
+
+ private:
+  void End(CallToken* token);
+
+  mutable std::mutex mutex_;
+  std::condition_variable idle_;
+  std::unordered_set<CallToken*> calls_;
+};
+
+// What a call did, for the request log and the metrics.
+struct CallReport {
+  int stages = 0;  // how many of decode, compute, encode ran (in that order)
+  double decode_s = 0.0;
+  double compute_s = 0.0;
+  double encode_s = 0.0;
+  std::int64_t samples = 0;      // Fit: samples fitted
+  std::int64_t evaluations = 0;  // Fit: objective evaluations
+  std::int64_t runs = 0;         // Simulate: Monte Carlo runs asked for
+  std::size_t request_bytes = 0;
+  std::size_t response_bytes = 0;
+};
+
+struct ComputeOptions {
+  api::Limits limits;
+  int simulate_threads = 1;  // per Simulate call; the pool is what bounds the concurrency
+};
+
+// The error for a call stopped by its token: DEADLINE_EXCEEDED once the deadline has passed,
+// CANCELLED otherwise.
+api::Error Stopped(const CallToken& token);
+
+// api::Fit / api::Simulate under the token: refused if it is already set, stopped (Simulate) when
+// it is set meanwhile, and DEADLINE_EXCEEDED if the deadline passed before the work finished.
+api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
+                                        const ComputeOptions& options, CallReport* report);
+api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& request,
+                                                  CallToken& token, const ComputeOptions& options,
+                                                  CallReport* report);
+
+// Seconds since `start`.
+inline double SecondsSince(Clock::time_point start) {
+  return std::chrono::duration<double>(Clock::now() - start).count();
+}
+
+}  // namespace radalign::service

@@ -1,0 +1,23 @@
+// What both adapters share: the worker pool, the calls in flight, the metrics, the request log and
+// the compute options. Owned by the Server, which outlives both adapters.
+#pragma once
+
+#include <atomic>
+
+#include "service/call.h"
+#include "service/metrics.h"
+#include "service/request_log.h"
+#include "service/worker_pool.h"
+
+namespace radalign::service {
+
+struct ServiceContext {
+  WorkerPool& pool;
+  InFlight& in_flight;
+  Metrics& metrics;
+  const RequestLog& log;
+  const ComputeOptions& compute;
+  const std::atomic<bool>& ready;  // false before start-up ends and once draining begins
+};
+
+}  // namespace radalign::service

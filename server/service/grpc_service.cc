@@ -1,0 +1,109 @@
+#include "service/grpc_service.h"
+
+#include <chrono>
+#include <memory>
+#include <string>
+#include <utility>
+
+#include "service/error_mapping.h"
+#include "service/handlers.h"
+
+namespace radalign::service {
+namespace {
+
+using Handler = api::Result<grpc::ByteBuffer> (*)(const grpc::ByteBuffer&, CallToken&,
+                                                  const ComputeOptions&, CallReport*);
+
+// gRPC gives the deadline on the system clock; the token runs on the steady one.
+Clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline) {
+  const auto now = std::chrono::system_clock::now();
+  if (deadline >= now + std::chrono::hours(24 * 365)) return Clock::time_point::max();
+  return Clock::now() + std::chrono::duration_cast<Clock::duration>(deadline - now);
+}
+
+class Reactor final : public grpc::ServerUnaryReactor {
+ public:
+  explicit Reactor(std::shared_ptr<CallToken> token) : token_(std::move(token)) {}
+  void OnCancel() override { token_->Cancel(); }
+  void OnDone() override { delete this; }
+
+ private:
+  std::shared_ptr<CallToken> token_;  // in flight until gRPC is done with the call
+};
+
+struct Call {
+  const ServiceContext* context;
+  GrpcMethod method;
+  Clock::time_point start;
+  std::string peer;
+  Reactor* reactor;
+};
+
+void Finish(const Call& call, const grpc::Status& status, const CallReport& report) {
+  const double seconds = SecondsSince(call.start);
+  call.context->metrics.GrpcHandled(call.method, status.error_code(), seconds, status.ok());
+  call.context->metrics.in_flight(Transport::kGrpc).Decrement();
+  if (call.context->log.enabled()) {
+    LogLine line;
+    line.Add("transport", "grpc")
+        .Add("method", GrpcMethodName(call.method))
+        .Add("code", GrpcCodeName(status.error_code()))
+        .AddMs("duration_ms", seconds);
+    if (call.method == GrpcMethod::kFit) {
+      line.Add("samples", report.samples).Add("evaluations", report.evaluations);
+    } else {
+      line.Add("runs", report.runs);
+    }
+    line.Add("bytes_in", static_cast<long long>(report.request_bytes))
+        .Add("bytes_out", static_cast<long long>(report.response_bytes))
+        .Add("peer", call.peer);
+    if (!status.ok()) line.Add("error", status.error_message());
+    call.context->log.Write(line);
+  }
+  call.reactor->Finish(status);
+}
+
+grpc::ServerUnaryReactor* Start(const ServiceContext& context, GrpcMethod method,
+                                grpc::CallbackServerContext* server_context,
+                                const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
+                                Handler handler) {
+  auto token = context.in_flight.Begin(SteadyDeadline(server_context->deadline()));
+  auto* reactor = new Reactor(token);
+  const Call call{&context, method, Clock::now(), server_context->peer(), reactor};
+  context.metrics.GrpcStarted(method);
+  context.metrics.in_flight(Transport::kGrpc).Increment();
+
+  // The request and response buffers stay valid until Finish.
+  const bool queued = context.pool.TrySubmit([call, token, request, response, handler] {
+    CallReport report;
+    auto result = handler(*request, *token, call.context->compute, &report);
+    call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
+    if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
+    response->Swap(&result.value());
+    Finish(call, grpc::Status::OK, report);
+  });
+  if (!queued) {
+    Finish(call,
+           ToGrpcStatus(api::ResourceExhausted(
+               "server busy: " + std::to_string(context.pool.threads()) + " workers and " +
+               std::to_string(context.pool.max_queued()) + " queued requests; retry later")),
+           CallReport{});
+  }
+  return reactor;
+}
+
+}  // namespace
+
+grpc::ServerUnaryReactor* AlignmentService::Fit(grpc::CallbackServerContext* call,
+                                                const grpc::ByteBuffer* request,
+                                                grpc::ByteBuffer* response) {
+  return Start(context_, GrpcMethod::kFit, call, request, response, &GrpcFit);
+}
+
+grpc::ServerUnaryReactor* AlignmentService::Simulate(grpc::CallbackServerContext* call,
+                                                     const grpc::ByteBuffer* request,
+                                                     grpc::ByteBuffer* response) {
+  return Start(context_, GrpcMethod::kSimulate, call, request, response, &GrpcSimulate);
+}
+
+}  // namespace radalign::service

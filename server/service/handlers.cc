@@ -1,0 +1,107 @@
+#include "service/handlers.h"
+
+#include <grpcpp/impl/codegen/proto_utils.h>
+#include <grpcpp/support/proto_buffer_reader.h>
+
+#include <utility>
+
+#include "api/json.h"
+
+namespace radalign::service {
+namespace {
+
+template <class Request>
+std::optional<api::Error> DecodeBinary(const grpc::ByteBuffer& bytes, Request* message) {
+  grpc::ByteBuffer copy(bytes);  // the reader consumes its buffer; slices are shared, not copied
+  grpc::ProtoBufferReader reader(&copy);
+  if (!reader.status().ok() || !message->ParseFromZeroCopyStream(&reader)) {
+    return api::InvalidArgument("request: not a valid " + message->GetTypeName() +
+                                " in binary protobuf");
+  }
+  return std::nullopt;
+}
+
+api::Result<grpc::ByteBuffer> EncodeBinary(const google::protobuf::Message& message) {
+  grpc::ByteBuffer bytes;
+  bool own_buffer = false;
+  const grpc::Status status =
+      grpc::SerializationTraits<google::protobuf::Message>::Serialize(message, &bytes, &own_buffer);
+  if (!status.ok()) return api::Error{api::ErrorCode::kInternal, "encoding the response failed"};
+  return bytes;
+}
+
+// decode -> compute -> encode, each stage timed.
+template <class Request, class Out, class Bytes, class Decode, class Compute, class Encode>
+api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, Encode encode,
+                          CallToken& token, const ComputeOptions& options, CallReport* report) {
+  auto start = Clock::now();
+  Request request;
+  auto error = decode(input, &request);
+  report->decode_s = SecondsSince(start);
+  report->stages = 1;
+  if (error) return *std::move(error);
+
+  auto response = compute(request, token, options, report);
+  report->stages = 2;
+  if (!response.ok()) return response.error();
+
+  start = Clock::now();
+  auto encoded = encode(*response);
+  report->encode_s = SecondsSince(start);
+  report->stages = 3;
+  return encoded;
+}
+
+template <class Request>
+std::optional<api::Error> DecodeJson(std::string_view json, Request* message) {
+  auto parsed = api::ParseJsonAs<Request>(json);
+  if (!parsed.ok()) return parsed.error();
+  *message = std::move(parsed).value();
+  return std::nullopt;
+}
+
+api::Result<std::string> EncodeJson(const google::protobuf::Message& message) {
+  return api::PrintJson(message, api::JsonStyle::kCompact);
+}
+
+}  // namespace
+
+api::Result<grpc::ByteBuffer> GrpcFit(const grpc::ByteBuffer& request, CallToken& token,
+                                      const ComputeOptions& options, CallReport* report) {
+  report->request_bytes = request.Length();
+  auto out = Pipeline<v1::FitRequest, grpc::ByteBuffer>(
+      request, DecodeBinary<v1::FitRequest>, ComputeFit, EncodeBinary, token, options, report);
+  if (out.ok()) report->response_bytes = out->Length();
+  return out;
+}
+
+api::Result<grpc::ByteBuffer> GrpcSimulate(const grpc::ByteBuffer& request, CallToken& token,
+                                           const ComputeOptions& options, CallReport* report) {
+  report->request_bytes = request.Length();
+  auto out = Pipeline<v1::SimulateRequest, grpc::ByteBuffer>(
+      request, DecodeBinary<v1::SimulateRequest>, ComputeSimulate, EncodeBinary, token, options,
+      report);
+  if (out.ok()) report->response_bytes = out->Length();
+  return out;
+}
+
+api::Result<std::string> JsonFit(std::string_view request, CallToken& token,
+                                 const ComputeOptions& options, CallReport* report) {
+  report->request_bytes = request.size();
+  auto out = Pipeline<v1::FitRequest, std::string>(request, DecodeJson<v1::FitRequest>, ComputeFit,
+                                                   EncodeJson, token, options, report);
+  if (out.ok()) report->response_bytes = out->size();
+  return out;
+}
+
+api::Result<std::string> JsonSimulate(std::string_view request, CallToken& token,
+                                      const ComputeOptions& options, CallReport* report) {
+  report->request_bytes = request.size();
+  auto out = Pipeline<v1::SimulateRequest, std::string>(request, DecodeJson<v1::SimulateRequest>,
+                                                        ComputeSimulate, EncodeJson, token, options,
+                                                        report);
+  if (out.ok()) report->response_bytes = out->size();
+  return out;
+}
+
+}  // namespace radalign::service

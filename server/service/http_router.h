@@ -1,0 +1,44 @@
+// The HTTP routes of API.md as a pure function of the request's header, so that route, method,
+// content type and body limit can be tested without a socket:
+//
+//   POST /v1/alignment:fit        application/json   FitRequest -> FitResponse
+//   POST /v1/scenarios:simulate   application/json   SimulateRequest -> SimulateResponse
+//   GET  /healthz                 alive (200 while the process runs, also while draining)
+//   GET  /readyz                  200 when serving, 503 before start-up ends and while draining
+//   GET  /metrics                 Prometheus text format 0.0.4
+//
+// HEAD is answered wherever GET is. Unknown path: 404; known path, other method: 405 with Allow;
+// a POST body that is not JSON: 415; a declared Content-Length over the body limit: 413.
+#pragma once
+
+#include <cstdint>
+#include <optional>
+#include <string_view>
+
+#include "service/error_mapping.h"
+#include "service/metrics.h"
+
+namespace radalign::service {
+
+struct RouteDecision {
+  HttpRoute route = HttpRoute::kUnmatched;
+  std::optional<HttpError> error;  // answer this instead of running the route
+  std::string_view allow;          // the Allow header of a 405
+};
+
+// `target` is the request-target (a query string is ignored); `content_type` empty when absent.
+RouteDecision RouteRequest(std::string_view method, std::string_view target,
+                           std::string_view content_type,
+                           std::optional<std::uint64_t> content_length,
+                           std::uint64_t body_limit_bytes);
+
+// True for application/json, with any parameters ("; charset=utf-8"), in any letter case.
+bool IsJsonMediaType(std::string_view content_type);
+
+// Errors of the transport itself, in the same body as the mapped api::Errors.
+HttpError BodyTooLarge(std::uint64_t body_limit_bytes);  // 413 RESOURCE_EXHAUSTED
+HttpError ShuttingDown();                                // 503 UNAVAILABLE
+HttpError ServerBusy(int workers, std::size_t queued);   // 429 RESOURCE_EXHAUSTED
+HttpError MalformedHttp(std::string_view reason);        // 400 INVALID_ARGUMENT
+
+}  // namespace radalign::service

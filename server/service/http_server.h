@@ -1,0 +1,47 @@
+// The HTTP/1.1 adapter on Boost.Beast 1.74 (after example/advanced/server/advanced_server.cpp):
+// a strand per connection, a fresh parser per request with the body limit, a timeout on every read
+// and write, keep-alive, and "Expect: 100-continue" answered so that curl does not wait for a
+// second before it sends a large body. The I/O threads only move bytes; decoding the JSON,
+// computing and encoding run on the shared worker pool (JsonFit / JsonSimulate).
+#pragma once
+
+#include <chrono>
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "api/error.h"
+#include "service/context.h"
+
+namespace radalign::service {
+
+struct HttpOptions {
+  std::uint64_t body_limit_bytes = 64 << 20;
+  std::chrono::milliseconds header_timeout{30'000};  // also the keep-alive idle time
+  std::chrono::milliseconds read_timeout{60'000};    // the body, and writing the response
+  int threads = 1;                                   // I/O threads
+};
+
+class HttpServer {
+ public:
+  HttpServer(const ServiceContext& context, const HttpOptions& options);
+  HttpServer(const HttpServer&) = delete;
+  HttpServer& operator=(const HttpServer&) = delete;
+  ~HttpServer();  // Stop()
+
+  // Binds and listens on host:port (port 0: a free one); returns the bound port.
+  api::Result<int> Listen(const std::string& host, const std::string& port);
+  void Start();
+  // Draining: idle connections are closed, every response says "Connection: close", and Fit and
+  // Simulate are refused (503 UNAVAILABLE, by the context's ready flag). The listener stays open so
+  // that probes and scrapes still see /readyz 503 and the last metrics.
+  void BeginDrain();
+  // Closes the listener and every connection, and stops the I/O threads.
+  void Stop();
+
+ private:
+  class Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace radalign::service

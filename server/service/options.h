@@ -1,0 +1,52 @@
+// radalign-server's settings: command-line flags, each with a RADALIGN_* environment variable
+// (API.md "Operations"). A flag beats its variable, which beats the default.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "api/error.h"
+
+namespace radalign::service {
+
+struct ServerOptions {
+  std::string grpc_listen = "127.0.0.1:50051";  // HOST:PORT; port 0 picks a free one
+  std::string http_listen = "127.0.0.1:8080";
+  int workers = 0;                             // compute threads; 0: one per core
+  int max_queued = 256;                        // requests waiting for a worker
+  std::uint64_t max_message_bytes = 64 << 20;  // gRPC receive limit = HTTP body limit
+  double drain_timeout_s = 20.0;               // SIGTERM: wait this long, then cancel
+  double header_timeout_s = 30.0;              // HTTP: a request header, and keep-alive idle
+  double read_timeout_s = 60.0;                // HTTP: a request body, and writing a response
+  int http_threads = 1;                        // HTTP I/O threads
+  int simulate_threads = 1;                    // threads of one Simulate's Monte Carlo
+  bool log_requests = true;                    // one logfmt line per request on stderr
+};
+
+struct ParsedCommandLine {
+  enum class Action { kRun, kHelp, kVersion } action = Action::kRun;
+  ServerOptions options;
+};
+
+// `environment` returns a variable's value, or std::nullopt when it is unset.
+using Environment = std::function<std::optional<std::string>(const std::string& name)>;
+
+api::Result<ParsedCommandLine> ParseCommandLine(const std::vector<std::string>& args,
+                                                const Environment& environment);
+
+// The --help text: every flag with its variable and default.
+std::string Usage();
+
+// HOST:PORT, with [v6]:PORT; the host without brackets.
+struct HostPort {
+  std::string host;
+  std::string port;
+};
+api::Result<HostPort> SplitHostPort(const std::string& address, const std::string& what);
+// host:port again, with brackets for an IPv6 host.
+std::string JoinHostPort(const std::string& host, int port);
+
+}  // namespace radalign::service

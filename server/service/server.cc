@@ -1,0 +1,102 @@
+#include "service/server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+#include <grpcpp/health_check_service_interface.h>
+
+#include <thread>
+
+#include "service/grpc_service.h"
+#include "service/http_server.h"
+
+namespace radalign::service {
+
+Server::Server(const ServerOptions& options)
+    : options_(options),
+      log_(options.log_requests),
+      pool_(options.workers, static_cast<std::size_t>(options.max_queued)),
+      context_{pool_, in_flight_, metrics_, log_, compute_, ready_} {
+  compute_.simulate_threads = options.simulate_threads;
+}
+
+api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
+  auto grpc_target = SplitHostPort(options.grpc_listen, "--grpc-listen");
+  if (!grpc_target.ok()) return grpc_target.error();
+  auto http_target = SplitHostPort(options.http_listen, "--http-listen");
+  if (!http_target.ok()) return http_target.error();
+
+  std::unique_ptr<Server> server(new Server(options));
+
+  // Without these calls Debian's --as-needed link drops grpc++_reflection, and health stays off.
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  server->service_ = std::make_unique<AlignmentService>(server->context_);
+  grpc::ServerBuilder builder;
+  int grpc_port = 0;
+  builder.AddListeningPort(options.grpc_listen, grpc::InsecureServerCredentials(), &grpc_port);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
+  // gRPC sets SO_REUSEPORT by default, which would let a second server share the port silently.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.RegisterService(server->service_.get());
+  server->grpc_server_ = builder.BuildAndStart();
+  if (server->grpc_server_ == nullptr || grpc_port == 0) {
+    server->pool_.Shutdown();
+    return api::Error{api::ErrorCode::kInternal,
+                      "--grpc-listen: cannot listen on " + options.grpc_listen};
+  }
+  server->grpc_address_ = JoinHostPort(grpc_target->host, grpc_port);
+
+  HttpOptions http_options;
+  http_options.body_limit_bytes = options.max_message_bytes;
+  http_options.header_timeout =
+      std::chrono::milliseconds(static_cast<long long>(options.header_timeout_s * 1e3));
+  http_options.read_timeout =
+      std::chrono::milliseconds(static_cast<long long>(options.read_timeout_s * 1e3));
+  http_options.threads = options.http_threads;
+  server->http_ = std::make_unique<HttpServer>(server->context_, http_options);
+  auto http_port = server->http_->Listen(http_target->host, http_target->port);
+  if (!http_port.ok()) {
+    server->Shutdown(std::chrono::seconds(0));
+    return api::Error{http_port.error().code, "--http-listen: " + http_port.error().message};
+  }
+  server->http_address_ = JoinHostPort(http_target->host, *http_port);
+
+  server->ready_.store(true);
+  server->http_->Start();
+  auto* health = server->grpc_server_->GetHealthCheckService();
+  health->SetServingStatus(true);
+  health->SetServingStatus(std::string(kGrpcServiceName), true);
+  return server;
+}
+
+Server::~Server() { Shutdown(std::chrono::seconds(0)); }
+
+void Server::Shutdown(std::chrono::duration<double> drain) {
+  if (shut_down_) return;
+  shut_down_ = true;
+  ready_.store(false);
+  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(drain);
+
+  std::thread grpc_stop;
+  if (grpc_server_ != nullptr) {
+    grpc_server_->GetHealthCheckService()->SetServingStatus(false);
+    // Refuses new calls at once, waits for those in flight until the deadline, then cancels them.
+    const auto grpc_deadline =
+        std::chrono::system_clock::now() +
+        std::chrono::duration_cast<std::chrono::system_clock::duration>(drain);
+    grpc_stop = std::thread([this, grpc_deadline] { grpc_server_->Shutdown(grpc_deadline); });
+  }
+  if (http_ != nullptr) http_->BeginDrain();
+
+  if (!in_flight_.WaitIdle(until)) {
+    in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
+    in_flight_.WaitIdle(Clock::time_point::max());
+  }
+  if (grpc_stop.joinable()) grpc_stop.join();
+  pool_.Shutdown();
+  if (http_ != nullptr) http_->Stop();
+  http_.reset();
+  grpc_server_.reset();
+}
+
+}  // namespace radalign::service
