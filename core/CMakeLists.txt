@@ -1,5 +1,6 @@
 add_library(radalign_core
   src/crlb.cc
+  src/extended_fit.cc
   src/fit.cc
   src/frames.cc
   src/monte_carlo.cc

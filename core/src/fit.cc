@@ -181,6 +181,56 @@ Mat3 GaussNewtonCovariance(const Mat3& normal, double objective_m2, std::int64_t
   return sigma2 * normal.ldlt().solve(Mat3::Identity());
 }
 
+// Levenberg-Marquardt on the reduced statistics about w0: with r = e0 + D a, D = A^T(theta) - W0,
+// the gradient is g_i = tr(dW_i^T (E0 + D S)) and the Gauss-Newton matrix tr(dW_i^T dW_j S).
+AngleBias ReducedLevenbergMarquardt(const Orientation& nominal, const AlignmentReduction& about_w0,
+                                    const Mat3& w0, const ReducedObjective& objective,
+                                    int* evaluations, std::string* termination) {
+  AngleBias theta = AngleBias::Zero();
+  double f = objective(theta);
+  *evaluations = 1;
+  double lambda = 1e-4;
+  *termination = "MAX_ITERATIONS";
+  for (int iteration = 0; iteration < 100;) {
+    const Orientation o = WithBias(nominal, theta);
+    const std::array<Mat3, 3> da = SiteToAntennaDerivatives(o);
+    const Mat3 e = about_w0.cross_error + (SiteToAntenna(o).transpose() - w0) * about_w0.scatter;
+    Vec3 g;
+    for (int i = 0; i < 3; ++i) g[i] = da[i].cwiseProduct(e.transpose()).sum();  // tr(dA_i E)
+    const Mat3 h = NormalMatrix(nominal, theta, about_w0.scatter);
+    for (;;) {
+      Mat3 damped = h;
+      damped.diagonal() *= 1.0 + lambda;
+      const AngleBias step = damped.ldlt().solve(-g);
+      const double f_trial = objective(theta + step);
+      ++*evaluations;
+      if (f_trial < f) {
+        ++iteration;
+        const double decrease = f - f_trial;
+        theta += step;
+        lambda = std::max(lambda / 10.0, 1e-12);
+        const Vec3 d = h.diagonal().cwiseSqrt();
+        if (d.cwiseProduct(step).norm() <= 1e-10 * (d.cwiseProduct(theta).norm() + 1e-10)) {
+          *termination = "CONVERGED_PARAMETER";
+          return theta;
+        }
+        if (decrease <= 1e-15 * f) {
+          *termination = "CONVERGED_FUNCTION";
+          return theta;
+        }
+        f = f_trial;
+        break;
+      }
+      lambda *= 10.0;
+      if (lambda > 1e12) {
+        *termination = "NO_FURTHER_DECREASE";
+        return theta;
+      }
+    }
+  }
+  return theta;
+}
+
 }  // namespace
 
 StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
@@ -219,6 +269,11 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
   if (options.solver == Solver::kClosedForm) {
     out.bias = closed_form;
     out.termination = "CLOSED_FORM";
+  } else if (options.solver == Solver::kLevenbergMarquardt) {
+    // From theta = 0 as Nelder-Mead, on the same expansion about W0.
+    const AlignmentReduction& about_w0 = about_nominal.About(w_nominal, w0);
+    out.bias = ReducedLevenbergMarquardt(nominal, about_w0, w0, objective, &out.evaluations,
+                                         &out.termination);
   } else {
     nlopt::opt opt(nlopt::LN_NELDERMEAD, 3);
     NelderMeadData data{&objective};
@@ -342,7 +397,10 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
   const bool closed = options.solver == Solver::kClosedForm;
   std::snprintf(
       buf, sizeof buf, "%s: %s%s; RMS %.3f m -> %.3f m over %lld samples; condition %.3g",
-      closed ? "closed form (Wahba/SVD)" : "Nelder-Mead", out.solution.termination.c_str(),
+      closed
+          ? "closed form (Wahba/SVD)"
+          : (options.solver == Solver::kLevenbergMarquardt ? "Levenberg-Marquardt" : "Nelder-Mead"),
+      out.solution.termination.c_str(),
       closed ? "" : (" after " + std::to_string(out.solution.evaluations) + " evaluations").c_str(),
       out.rms_before_m, out.rms_after_m, static_cast<long long>(out.samples),
       out.solution.condition_number);

@@ -55,7 +55,9 @@ class ReducedObjective {
   std::array<Eigen::Vector2d, 3> nominal_cs_;
 };
 
-enum class Solver { kNelderMead, kClosedForm };
+// kLevenbergMarquardt: Gauss-Newton steps with Marquardt's damping from the reduced statistics
+// (gradient 2 tr(dW_i^T (E + D S)), normal matrix tr(dW_i^T dW_j S)); also O(1) per iteration.
+enum class Solver { kNelderMead, kClosedForm, kLevenbergMarquardt };
 
 struct FitOptions {
   Solver solver = Solver::kNelderMead;  // the paper's method
