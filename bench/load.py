@@ -26,6 +26,7 @@ import math
 import os
 import pathlib
 import re
+import resource
 import signal
 import statistics
 import struct
@@ -46,6 +47,7 @@ GRPC_FIT = "/radalign.v1.AlignmentService/Fit"
 STAGES = ("decode", "compute", "encode")
 SIZES = {"1200": "fit_1200", "100k": "fit_100k"}
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
+GENERATOR_TIMEOUT_S = 600  # a run that has not ended by then has hung
 
 
 def log(*args):
@@ -160,17 +162,33 @@ def handling_mean_us(before, after, transport):
     return seconds / count * 1e6 if count > 0 else float("nan")
 
 
-def errors(before, after, transport):
-    """Fits answered with something other than OK / 2xx, from the server's counters."""
+def answers_by_code(before, after, transport):
+    """{code: Fit answers with it during the run}, from the server's counters."""
     if transport == "grpc":
-        name = "grpc_server_handled_total"
-        bad = [(n, l) for (n, l) in after if n == name and ("grpc_method", "Fit") in l
-               and ("grpc_code", "OK") not in l]
+        name, want, label = "grpc_server_handled_total", ("grpc_method", "Fit"), "grpc_code"
     else:
-        name = "http_requests_total"
-        bad = [(n, l) for (n, l) in after if n == name and ("route", FIT_PATH) in l
-               and not any(k == "code" and v.startswith("2") for k, v in l)]
-    return sum(after[k] - before.get(k, 0.0) for k in bad)
+        name, want, label = "http_requests_total", ("route", FIT_PATH), "code"
+    codes = {}
+    for key, value in after.items():
+        if key[0] == name and want in key[1]:
+            code = dict(key[1])[label]
+            delta = value - before.get(key, 0.0)
+            if delta:
+                codes[code] = codes.get(code, 0) + int(delta)
+    return codes
+
+
+def server_failures(codes, transport, concurrency):
+    """Answers that were not a fit, beyond what stopping the client explains.
+
+    The generator stops with up to C requests in flight: gRPC reports those CANCELLED (and a
+    request cut during its upload may fail to decode), so up to C such answers are the cut, not a
+    failure.
+    """
+    ok = "OK" if transport == "grpc" else "200"
+    bad = sum(n for code, n in codes.items() if code != ok)
+    cut = min(bad, concurrency) if transport == "grpc" else 0
+    return bad - cut
 
 
 # --- load generators --------------------------------------------------------------------------
@@ -190,18 +208,26 @@ def h2load_command(addr, frame, concurrency, duration_s, log_file):
             "--log-file", str(log_file), f"http://{addr}{GRPC_FIT}"]
 
 
+def peer_command(addr, body, requests, log_file):
+    """HTTP/1.1, 8 connections, a fixed count of requests: the peer's rate is count / time."""
+    return ["h2load", "--h1", "-c", "8", "-m", "1", "-t", "2", "-n", str(requests), "-d",
+            str(body), "-H", "content-type: application/json", "--log-file", str(log_file),
+            f"http://{addr}{FIT_PATH}"]
+
+
 def parse_h2load(stdout, log_file):
     m = re.search(r"requests: (\d+) total, (\d+) started, (\d+) done, (\d+) succeeded, "
                   r"(\d+) failed, (\d+) errored, (\d+) timeout", stdout)
     rps = re.search(r"finished in ([\d.]+)(m?s), ([\d.]+) req/s", stdout)
-    if not m or not rps:
+    codes = re.search(r"status codes: (\d+) 2xx, (\d+) 3xx, (\d+) 4xx, (\d+) 5xx", stdout)
+    if not m or not rps or not codes:
         sys.exit("cannot read h2load's output:\n" + stdout)
     latencies_us = sorted(int(line.split("\t")[2])
                           for line in pathlib.Path(log_file).read_text().splitlines() if line)
+    non_2xx = int(codes.group(2)) + int(codes.group(3)) + int(codes.group(4))
     return {"client_rps": float(rps.group(3)), "done": int(m.group(3)),
-            "succeeded": int(m.group(4)), "failed": int(m.group(5)) + int(m.group(6)) +
-            int(m.group(7)), "p50_us": percentile(latencies_us, 50),
-            "p99_us": percentile(latencies_us, 99),
+            "failed": int(m.group(5)) + int(m.group(6)) + int(m.group(7)) + non_2xx,
+            "p50_us": percentile(latencies_us, 50), "p99_us": percentile(latencies_us, 99),
             "mean_us": statistics.fmean(latencies_us) if latencies_us else float("nan")}
 
 
@@ -216,29 +242,37 @@ def parse_wrk(stdout):
     if not m:
         sys.exit("cannot read wrk's output:\n" + stdout)
     r = json.loads(m.group(1))
-    non_2xx = re.search(r"Non-2xx or 3xx responses: (\d+)", stdout)
     failed = (r["connect_errors"] + r["read_errors"] + r["write_errors"] + r["timeouts"] +
-              (int(non_2xx.group(1)) if non_2xx else 0))
+              r["status_errors"])
+    none = r["requests"] == 0  # wrk prints 0 for the percentiles of nothing
     return {"client_rps": r["requests"] / (r["duration_us"] * 1e-6), "done": r["requests"],
-            "succeeded": r["requests"] - failed, "failed": failed, "p50_us": r["p50_us"],
-            "p99_us": r["p99_us"], "mean_us": r["mean_us"]}
+            "failed": failed, "p50_us": float("nan") if none else r["p50_us"],
+            "p99_us": float("nan") if none else r["p99_us"],
+            "mean_us": float("nan") if none else r["mean_us"]}
 
 
-def run_cell(transport, size, concurrency, duration_s, files, server, peer, workdir):
-    """One bounded load run; returns the client's and the server's figures."""
+def children_cpu_s():
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def run_cell(transport, size, concurrency, bound, files, server, peer, workdir):
+    """One bounded load run (bound: seconds, or for the peer a request count)."""
     h2log = workdir / "h2load.log"
+    h2log.unlink(missing_ok=True)
+    env = None
     if transport == "grpc":
-        cmd = h2load_command(server["grpc"], files[size]["grpc"], concurrency, duration_s, h2log)
-        env = None
-    else:
-        addr = peer["http"] if transport == "peer" else server["http"]
-        cmd = wrk_command(addr, concurrency, duration_s)
+        cmd = h2load_command(server["grpc"], files[size]["grpc"], concurrency, bound, h2log)
+    elif transport == "http":
+        cmd = wrk_command(server["http"], concurrency, bound)
         env = dict(os.environ, RADALIGN_BODY=str(files[size]["json"]))
+    else:
+        cmd = peer_command(peer["http"], files[size]["json"], bound, h2log)
     metered = transport != "peer"
     target = server["proc"] if metered else peer["proc"]
 
     before = scrape(server["http"]) if metered else None
-    cpu0, gen_cpu0, busy0 = cpu_s(target.pid), 0.0, machine_busy()
+    cpu0, gen_cpu0, busy0 = cpu_s(target.pid), children_cpu_s(), machine_busy()
     started = time.monotonic()
     gen = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                            env=env)
@@ -246,38 +280,46 @@ def run_cell(transport, size, concurrency, duration_s, files, server, peer, work
     # ramp at the start (every client waiting for its first answer) or the cut at the end.
     window = None
     if metered:
-        time.sleep(max(0.25 * duration_s, 0.5))
+        time.sleep(0.25 * bound)
         first = scrape(server["http"])
-        time.sleep(max(started + 0.9 * duration_s - time.monotonic(), 0.1))
+        time.sleep(max(started + 0.9 * bound - time.monotonic(), 0.1))
         second = scrape(server["http"])
         done = fits_done(second[1], transport) - fits_done(first[1], transport)
         window = {"fits": done, "seconds": second[0] - first[0],
                   "rps": done / (second[0] - first[0])}
-    gen_cpu = None
-    while gen.poll() is None:  # sample the generator's CPU until it exits
-        gen_cpu = cpu_s(gen.pid)
-        time.sleep(0.1)
-    stdout = gen.stdout.read()
+    try:
+        stdout, _ = gen.communicate(timeout=GENERATOR_TIMEOUT_S)
+    except subprocess.TimeoutExpired:
+        gen.kill()
+        sys.exit(f"{' '.join(cmd)}: no end after {GENERATOR_TIMEOUT_S} s")
     if gen.returncode != 0:
         sys.exit(f"{' '.join(cmd)} exited {gen.returncode}:\n{stdout}")
     elapsed = time.monotonic() - started
-    cpu1, busy1 = cpu_s(target.pid), machine_busy()
-    client = parse_h2load(stdout, h2log) if transport == "grpc" else parse_wrk(stdout)
+    cpu1, gen_cpu1, busy1 = cpu_s(target.pid), children_cpu_s(), machine_busy()
+    client = parse_wrk(stdout) if transport == "http" else parse_h2load(stdout, h2log)
 
-    result = {"transport": transport, "size": size, "concurrency": concurrency,
-              "duration_s": duration_s, **client,
+    machine = (busy1[0] - busy0[0]) / max(busy1[1] - busy0[1], 1) * os.cpu_count()
+    result = {"transport": transport, "size": size, "concurrency": concurrency, "bound": bound,
+              "elapsed_s": elapsed, **client,
               "target_cores": (cpu1 - cpu0) / elapsed,
-              # the last sample of /proc before the generator exited: a slight undercount
-              "generator_cores": (gen_cpu - gen_cpu0) / elapsed if gen_cpu is not None else None,
-              "machine_cores": (busy1[0] - busy0[0]) / max(busy1[1] - busy0[1], 1) * os.cpu_count(),
+              "generator_cores": (gen_cpu1 - gen_cpu0) / elapsed,
+              "machine_cores": machine,
               "loadavg_1m": float(pathlib.Path("/proc/loadavg").read_text().split()[0])}
+    result["other_cores"] = machine - result["target_cores"] - result["generator_cores"]
+    # Fewer answers than twice the concurrency: the latencies are those of the first requests,
+    # which waited behind the others that started with them, not of a steady state.
+    result["latency_steady"] = client["done"] >= 2 * concurrency
     if metered:
         after = scrape(server["http"])
         result.update(server_window=window, server_rps=window["rps"],
                       stage_us=stage_means_us(before[1], after[1], transport),
                       handling_us=handling_mean_us(before[1], after[1], transport),
-                      server_errors=errors(before[1], after[1], transport),
+                      server_codes=answers_by_code(before[1], after[1], transport),
                       server_fits=fits_done(after[1], transport) - fits_done(before[1], transport))
+        result["server_failures"] = server_failures(result["server_codes"], transport,
+                                                    concurrency)
+    else:
+        result["steady_rps"] = client["client_rps"]
     return result
 
 
@@ -385,77 +427,95 @@ def fmt_us(us):
     return f"{us / 1000:.3g} ms" if us >= 1000 else f"{us:.3g} µs"
 
 
+def rate(r):
+    """Fits per second in steady state: the server's mid-run count, or the peer's count / time."""
+    return r["server_rps"] if "server_rps" in r else r["steady_rps"]
+
+
 def markdown(results, answers, args):
     out = []
     cells = {}
     for r in results:
         cells.setdefault((r["transport"], r["size"], r["concurrency"]), []).append(r)
+    order = sorted(cells, key=lambda k: (k[0] == "peer", k[0], k[1] != "1200", k[2]))
 
-    out.append("Answers (fit_1200 = fit_noisy_raw.json's request):\n")
+    out.append("Answers (fit_1200 is fit_noisy_raw.json's request), largest difference of the "
+               "three biases:\n")
     out.append("| request | radalign HTTP vs gRPC | radalign vs peer | radalign vs expected "
                "| peer vs expected |")
     out.append("|---|---|---|---|---|")
-    for size, a in answers.items():
+    for size, a in (answers or {}).items():
+        expected = "– | –"
+        if "radalign_vs_expected_arcsec" in a:
+            expected = (f"{a['radalign_vs_expected_arcsec']:.1e}″ | "
+                        f"{a['peer_vs_expected_arcsec']:.1e}″")
         out.append(f"| fit_{size} | {a['http_vs_grpc_arcsec']:.1e}″ | "
-                   f"{a['radalign_vs_peer_arcsec']:.1e}″ | "
-                   + (f"{a['radalign_vs_expected_arcsec']:.1e}″ | "
-                      f"{a['peer_vs_expected_arcsec']:.1e}″ |"
-                      if "radalign_vs_expected_arcsec" in a else "– | – |"))
+                   f"{a['radalign_vs_peer_arcsec']:.1e}″ | {expected} |")
 
-    out.append(f"\nThroughput and latency, medians over {args.repeats} repeats (range of the "
-               "server-counted rate in brackets):\n")
-    out.append("| transport | request | C | fits/s (server, mid-run) | range | fits/s (client) "
-               "| p50 | p99 | requests | failed | server cores | generator cores | "
-               "machine cores |")
+    repeats = max((r["repeat"] for r in results), default=0) + 1
+    out.append(f"\nThroughput and latency, medians over {repeats} repeats. fits/s is the "
+               "server's own count over the middle of the run (radalign) or requests / time "
+               "(peer); the client's figure is wrk's or h2load's. † = fewer answers than 2 × C "
+               "in a run: the latencies are those of the first requests, not of a steady "
+               "state.\n")
+    out.append("| transport | request | C | fits/s | range | client fits/s | p50 | p99 | "
+               "answers | failed | server cores | generator cores | other cores |")
     out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
-    for (transport, size, c), rs in sorted(cells.items(),
-                                           key=lambda kv: (kv[0][0] == "peer", kv[0])):
-        server_rps = [r.get("server_rps") for r in rs]
+    for key in order:
+        transport, size, c = key
+        rs = cells[key]
+        mark = "" if all(r["latency_steady"] for r in rs) else " †"
         out.append(
-            f"| {transport} | fit_{size} | {c} | "
-            f"{med(server_rps):.4g} | {span(server_rps)} | {med([r['client_rps'] for r in rs]):.4g}"
-            f" | {fmt_us(med([r['p50_us'] for r in rs]))}"
-            f" | {fmt_us(med([r['p99_us'] for r in rs]))}"
-            f" | {sum(r['done'] for r in rs)} | {sum(r['failed'] for r in rs)} | "
+            f"| {transport} | fit_{size} | {c} | {med([rate(r) for r in rs]):.4g} | "
+            f"{span([rate(r) for r in rs])} | {med([r['client_rps'] for r in rs]):.4g} | "
+            f"{fmt_us(med([r['p50_us'] for r in rs]))}{mark} | "
+            f"{fmt_us(med([r['p99_us'] for r in rs]))}{mark} | "
+            f"{sum(r['done'] for r in rs)} | "
+            f"{sum(r['failed'] + r.get('server_failures', 0) for r in rs)} | "
             f"{med([r['target_cores'] for r in rs]):.2f} | "
             f"{med([r['generator_cores'] for r in rs]):.2f} | "
-            f"{med([r['machine_cores'] for r in rs]):.2f} |")
+            f"{med([r['other_cores'] for r in rs]):.2f} |")
 
-    out.append("\nWhere a Fit's time goes inside the server (medians over the repeats of the "
-               "mean per request over the whole run; radalign_request_stage_seconds and the "
-               "transport's request-duration histogram):\n")
-    out.append("| transport | request | C | decode | compute | encode | server handling "
-               "| handling − stages | client mean latency |")
-    out.append("|---|---|---|---|---|---|---|---|---|")
-    for (transport, size, c), rs in sorted(cells.items()):
+    out.append("\nWhere a Fit's time goes in the server: means per request over each whole run "
+               "(wall time on the worker; medians over the repeats). decode, compute and encode "
+               "are radalign_request_stage_seconds; handling is grpc_server_handling_seconds or "
+               "http_request_duration_seconds (Fit route); handling − stages is the wait for a "
+               "worker and the adapter's own work; client − handling is the rest of the round "
+               "trip (client, kernel, framing).\n")
+    out.append("| transport | request | C | decode | compute | encode | handling "
+               "| handling − stages | client mean | client − handling |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|")
+    for key in order:
+        transport, size, c = key
         if transport == "peer":
             continue
+        rs = cells[key]
         stage = {s: med([r["stage_us"][s] for r in rs]) for s in STAGES}
-        handling = med([r["handling_us"] for r in rs])
-        rest = med([r["handling_us"] - sum(r["stage_us"].values()) for r in rs])
-        out.append(f"| {transport} | fit_{size} | {c} | {fmt_us(stage['decode'])} | "
-                   f"{fmt_us(stage['compute'])} | {fmt_us(stage['encode'])} | {fmt_us(handling)}"
-                   f" | {fmt_us(rest)} | {fmt_us(med([r['mean_us'] for r in rs]))} |")
+        out.append(
+            f"| {transport} | fit_{size} | {c} | {fmt_us(stage['decode'])} | "
+            f"{fmt_us(stage['compute'])} | {fmt_us(stage['encode'])} | "
+            f"{fmt_us(med([r['handling_us'] for r in rs]))} | "
+            f"{fmt_us(med([r['handling_us'] - sum(r['stage_us'].values()) for r in rs]))} | "
+            f"{fmt_us(med([r['mean_us'] for r in rs]))} | "
+            f"{fmt_us(med([r['mean_us'] - r['handling_us'] for r in rs]))} |")
 
-    out.append("\nAgainst the peer at C = 8, ratio of rates in the same repeat (server-counted "
-               "rate for radalign, wrk's for the peer), median over repeats:\n")
-    out.append("| request | peer fits/s | gRPC / peer | target | HTTP JSON / peer | target |")
+    out.append("\nAgainst the peer at C = 8: the ratio of the fits/s above within each repeat, "
+               "median (range) over the repeats.\n")
+    out.append("| request | peer fits/s | gRPC / peer | ≥ 100× | HTTP JSON / peer | ≥ 30× |")
     out.append("|---|---|---|---|---|---|")
     for size in SIZES:
-        peer = cells.get(("peer", size, 8), [])
+        peer = {r["repeat"]: r for r in cells.get(("peer", size, 8), [])}
         if not peer:
             continue
         ratios = {}
         for transport in ("grpc", "http"):
-            ours = cells.get((transport, size, 8), [])
-            ratios[transport] = [o["server_rps"] / p["client_rps"]
-                                 for o, p in zip(ours, peer) if p["client_rps"] > 0]
+            ratios[transport] = [rate(o) / rate(peer[o["repeat"]])
+                                 for o in cells.get((transport, size, 8), [])
+                                 if o["repeat"] in peer and rate(peer[o["repeat"]]) > 0]
         g, h = med(ratios["grpc"]), med(ratios["http"])
-        out.append(f"| fit_{size} | {med([p['client_rps'] for p in peer]):.4g} | "
-                   f"{g:.0f}× ({span(ratios['grpc'])}) | ≥ 100×: "
-                   f"{'met' if g >= 100 else 'NOT met'}"
-                   f" | {h:.0f}× ({span(ratios['http'])}) | ≥ 30×: "
-                   f"{'met' if h >= 30 else 'NOT met'} |")
+        out.append(f"| fit_{size} | {med([rate(r) for r in peer.values()]):.4g} | "
+                   f"{g:.0f}× ({span(ratios['grpc'])}) | {'met' if g >= 100 else 'not met'} | "
+                   f"{h:.0f}× ({span(ratios['http'])}) | {'met' if h >= 30 else 'not met'} |")
     return "\n".join(out)
 
 
@@ -471,10 +531,11 @@ def main():
     parser.add_argument("--concurrency", default="1,8,64")
     parser.add_argument("--sizes", default="1200,100k")
     parser.add_argument("--transports", default="grpc,http")
-    parser.add_argument("--duration-1200", type=float, default=3.0, help="seconds per run")
-    parser.add_argument("--duration-100k", type=float, default=6.0, help="seconds per run")
-    parser.add_argument("--peer-duration-100k", type=float, default=15.0,
-                        help="seconds per peer run: its latency at C = 8 is several seconds")
+    parser.add_argument("--duration-1200", type=int, default=3, help="seconds per run")
+    parser.add_argument("--duration-100k", type=int, default=10, help="seconds per run")
+    parser.add_argument("--peer-requests-1200", type=int, default=200,
+                        help="requests per peer run (8 at a time)")
+    parser.add_argument("--peer-requests-100k", type=int, default=8)
     parser.add_argument("--no-peer", action="store_true")
     args = parser.parse_args()
 
@@ -485,14 +546,21 @@ def main():
     workdir.mkdir(parents=True, exist_ok=True)
     log(f"work directory {workdir}")
 
-    sys.argv = ["make_requests", "--build", str(args.build), "--out", str(workdir)]
-    make_requests.main()
+    for line in make_requests.write_requests(args.build, workdir):
+        log(line)
     files = {size: {"json": workdir / f"{name}.json", "grpc": workdir / f"{name}.grpc"}
              for size, name in SIZES.items()}
     sizes = args.sizes.split(",")
     concurrencies = [int(c) for c in args.concurrency.split(",")]
     transports = args.transports.split(",")
 
+    version = subprocess.run([str(server_bin), "--version"], capture_output=True,
+                             text=True).stdout.strip()
+    tree = subprocess.run(["git", "-C", str(REPO), "describe", "--always", "--dirty"],
+                          capture_output=True, text=True).stdout.strip()
+    version += f" built from tree {tree}" if tree else ""
+    started_utc = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
+    load_at_start = pathlib.Path("/proc/loadavg").read_text().split()[0]
     proc, addrs = start([str(server_bin), "--grpc-listen", "127.0.0.1:0", "--http-listen",
                          "127.0.0.1:0", *args.server_arg], workdir / "server.log", ["grpc", "http"])
     server = {"proc": proc, **addrs}
@@ -512,24 +580,28 @@ def main():
                         r["repeat"] = repeat
                         results.append(r)
                         log(f"repeat {repeat} {transport} {size} c{c}: "
-                            f"{r.get('server_rps', r['client_rps']):.4g} fits/s, p50 "
+                            f"{rate(r):.4g} fits/s, p50 "
                             f"{fmt_us(r['p50_us'])}, p99 {fmt_us(r['p99_us'])}, failed "
-                            f"{r['failed']}, server errors {r.get('server_errors')}")
-                        if r["failed"] or r.get("server_errors"):
+                            f"{r['failed']}, server answers {r['server_codes']}")
+                        if r["failed"] or r["server_failures"]:
                             ok = False
                 if not args.no_peer:
-                    peer_duration = (args.duration_1200 * 2 if size == "1200"
-                                     else args.peer_duration_100k)
-                    r = run_cell("peer", size, 8, peer_duration, files, server, peer, workdir)
+                    count = args.peer_requests_1200 if size == "1200" else args.peer_requests_100k
+                    r = run_cell("peer", size, 8, count, files, server, peer, workdir)
                     r["repeat"] = repeat
                     results.append(r)
-                    log(f"repeat {repeat} peer {size} c8: {r['client_rps']:.4g} fits/s, p50 "
+                    log(f"repeat {repeat} peer {size} c8: {rate(r):.4g} fits/s, p50 "
                         f"{fmt_us(r['p50_us'])}, failed {r['failed']}")
+                    if r["failed"]:
+                        ok = False
     finally:
         stop(peer_proc)
         stop(proc)
         (workdir / "results.json").write_text(json.dumps(
-            {"results": results, "answers": answers}, indent=1))
+            {"started": started_utc, "server": version, "load_at_start": load_at_start,
+             "results": results, "answers": answers}, indent=1))
+    print(f"{started_utc}, {version}, nproc {os.cpu_count()}, load average at the start "
+          f"{load_at_start}\n")
     print(markdown(results, answers, args))
     print(f"\nraw figures: {workdir / 'results.json'}")
     return 0 if ok else 1

@@ -41,24 +41,31 @@ def main():
                         "bench/radalign_bench_grpc_frame")
     parser.add_argument("--out", type=pathlib.Path, required=True)
     args = parser.parse_args()
-    radalign = args.build / "client/radalign"
-    framer = args.build / "bench/radalign_bench_grpc_frame"
+    for line in write_requests(args.build, args.out):
+        print(line)
+    return 0
+
+
+def write_requests(build, out):
+    """Writes the four files into out; returns one line of sizes per request."""
+    radalign = build / "client/radalign"
+    framer = build / "bench/radalign_bench_grpc_frame"
     for program in (radalign, framer):
         if not program.is_file():
-            sys.exit(f"{program}: not found; build it (cmake --build {args.build} --target "
+            sys.exit(f"{program}: not found; build it (cmake --build {build} --target "
                      f"{program.name})")
-    args.out.mkdir(parents=True, exist_ok=True)
+    out.mkdir(parents=True, exist_ok=True)
 
     with open(VECTOR) as f:
         small = json.load(f)["request"]
-    write_json(args.out / "fit_1200.json", small)
+    write_json(out / "fit_1200.json", small)
 
     paper = json.loads(subprocess.run(
         [str(radalign), "simulate", "--paper", "--print-request", "--runs", "1"],
         check=True, capture_output=True, text=True).stdout)
     paper.update(rateHz=LARGE_RATE_HZ, durationS=LARGE_DURATION_S, includeTracks=False)
     paper.pop("reportTimesS")  # the default, duration_s: one report, one fit
-    simulate_request = args.out / "simulate_100k.json"
+    simulate_request = out / "simulate_100k.json"
     write_json(simulate_request, paper)
     simulated = json.loads(subprocess.run(
         [str(radalign), "simulate", "--local", "--format", "json", str(simulate_request)],
@@ -66,15 +73,16 @@ def main():
     large = simulated["fitRequest"]
     if samples(large) != LARGE_SAMPLES:
         sys.exit(f"simulate gave {samples(large)} samples, expected {LARGE_SAMPLES}")
-    write_json(args.out / "fit_100k.json", large)
+    write_json(out / "fit_100k.json", large)
 
+    lines = []
     for name in ("fit_1200", "fit_100k"):
-        subprocess.run([str(framer), str(args.out / f"{name}.json"),
-                        str(args.out / f"{name}.grpc")], check=True, stdout=subprocess.DEVNULL)
-        json_bytes = (args.out / f"{name}.json").stat().st_size
-        grpc_bytes = (args.out / f"{name}.grpc").stat().st_size
-        print(f"{name}: {json_bytes} bytes JSON, {grpc_bytes} bytes gRPC-framed")
-    return 0
+        subprocess.run([str(framer), str(out / f"{name}.json"),
+                        str(out / f"{name}.grpc")], check=True, stdout=subprocess.DEVNULL)
+        json_bytes = (out / f"{name}.json").stat().st_size
+        grpc_bytes = (out / f"{name}.grpc").stat().st_size
+        lines.append(f"{name}: {json_bytes} bytes JSON, {grpc_bytes} bytes gRPC-framed")
+    return lines
 
 
 if __name__ == "__main__":
