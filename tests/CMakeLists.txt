@@ -16,6 +16,7 @@ radalign_add_test(scenario_test scenario_test.cc)
 radalign_add_test(fit_test fit_test.cc)
 radalign_add_test(crlb_test crlb_test.cc)
 radalign_add_test(extended_fit_test extended_fit_test.cc)
+target_link_libraries(extended_fit_test PRIVATE Threads::Threads)
 radalign_add_test(tracker_test tracker_test.cc)
 radalign_add_test(monte_carlo_test monte_carlo_test.cc)
 

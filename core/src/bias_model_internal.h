@@ -168,12 +168,14 @@ inline void ReferenceDerivatives(const std::vector<double>& time_s,
     // Nodes relative to t_k.
     const double x0 = time_s[j - 1] - time_s[k], x1 = time_s[j] - time_s[k],
                  x2 = time_s[j + 1] - time_s[k];
-    const double d0 = (x0 - x1) * (x0 - x2), d1 = (x1 - x0) * (x1 - x2), d2 = (x2 - x0) * (x2 - x1);
-    // Lagrange basis derivatives at 0: L_i'(0) = -(sum of the other nodes) / d_i, L_i'' = 2/d_i.
-    (*velocity)[k] = (-(x1 + x2) / d0) * reference_m[j - 1] + (-(x0 + x2) / d1) * reference_m[j] +
-                     (-(x0 + x1) / d2) * reference_m[j + 1];
-    (*acceleration)[k] = (2.0 / d0) * reference_m[j - 1] + (2.0 / d1) * reference_m[j] +
-                         (2.0 / d2) * reference_m[j + 1];
+    const double d0 = (x0 - x1) * (x0 - x2), d2 = (x2 - x0) * (x2 - x1);
+    // Lagrange basis derivatives at 0: L_i'(0) = -(sum of the other nodes) / d_i, L_i'' = 2/d_i
+    // with d_i the product of (x_i - x_other). They sum to zero, so they act on differences from
+    // the middle node: a reference at rest gives exactly zero.
+    const Vec3 before = reference_m[j - 1] - reference_m[j];
+    const Vec3 after = reference_m[j + 1] - reference_m[j];
+    (*velocity)[k] = (-(x1 + x2) / d0) * before + (-(x0 + x1) / d2) * after;
+    (*acceleration)[k] = (2.0 / d0) * before + (2.0 / d2) * after;
   }
 }
 

@@ -416,22 +416,22 @@ Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, co
     AddStep(cols, step, &trial);
     const double f_trial = step.allFinite() ? model.Cost(trial) : kInf;
     ++s.evaluations;
+    // Scaled step against the scaled parameters: |D step| <= tol (|D theta| + tol).
+    ParameterVector theta_est(cols.count);
+    for (int j = 0; j < cols.count; ++j) theta_est[j] = trial[Index(cols.list[j])];
+    const ParameterVector dsqrt = d.cwiseSqrt();
+    const double scaled_step = dsqrt.cwiseProduct(step).norm();
+    const double scaled_theta = dsqrt.cwiseProduct(theta_est).norm();
+    const double tol = options.parameter_tolerance;
     if (f_trial < f) {
       ++s.iterations;
       const double decrease = f - f_trial;
-      // Scaled step against the scaled parameters: |D step| <= tol (|D theta| + tol).
-      ParameterVector theta_est(cols.count);
-      for (int j = 0; j < cols.count; ++j) theta_est[j] = trial[Index(cols.list[j])];
-      const ParameterVector dsqrt = d.cwiseSqrt();
-      const double scaled_step = dsqrt.cwiseProduct(step).norm();
-      const double scaled_theta = dsqrt.cwiseProduct(theta_est).norm();
       s.theta = trial;
       const double f_old = f;
       f = model.Linearize(s.theta, &g, &h);
       ++s.evaluations;
       lambda = std::max(lambda / 10.0, 1e-12);
-      if (scaled_step <=
-          options.parameter_tolerance * (scaled_theta + options.parameter_tolerance)) {
+      if (scaled_step <= tol * (scaled_theta + tol)) {
         s.termination = "CONVERGED_PARAMETER";
         break;
       }
@@ -440,6 +440,11 @@ Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, co
         break;
       }
     } else {
+      // A tiny step that does not lower the cost: the cost is at its rounding floor.
+      if (lambda <= 1e-2 && scaled_step <= 100.0 * tol * (scaled_theta + tol)) {
+        s.termination = "CONVERGED_PARAMETER";
+        break;
+      }
       lambda *= 10.0;
       if (lambda > 1e12) {
         s.termination = "NO_FURTHER_DECREASE";  // at the optimum to rounding
@@ -839,6 +844,17 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
   {
     StatusOr<Conditioning> c = Condition(h0, cols, options.refuse_condition);
     if (!c.ok()) return c.status();
+    if (cols.has(Parameter::kEpsilon) && cols.has(Parameter::kTau) && cols.has(Parameter::kBetaA) &&
+        cols.has(Parameter::kEpsilonA)) {
+      char buf[512];
+      std::snprintf(buf, sizeof buf,
+                    "parameters EPSILON, TAU, BETA_A, EPSILON_A are not jointly observable: "
+                    "EPSILON_A with EPSILON, TAU and BETA_A is a fourth rotation (three "
+                    "independent angles span every rotation); condition number %.3g, near-null "
+                    "direction %s",
+                    c->condition, c->direction.c_str());
+      return Status::FailedPrecondition(buf);
+    }
     if (const Status s = CheckObservability(*c, options, &out.warnings); !s.ok()) return s;
   }
 
@@ -855,6 +871,8 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
     out.termination = paper->solution.termination;
     out.covariance = paper->solution.covariance;
     out.message = paper->message;
+    out.rms_before_m = paper->rms_before_m;
+    out.rms_after_m = paper->rms_after_m;
     out.tracks = std::move(paper->tracks);
   } else {
     const bool automatic = options.loss != Loss::kSquared && !(options.loss_scale > 0.0);
@@ -941,8 +959,10 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
     after_m2 += track_after;
   }
   const double n_samples = static_cast<double>(data.samples);
-  out.rms_before_m = Rms(before_m2, n_samples);
-  out.rms_after_m = Rms(after_m2, n_samples);
+  if (!paper_route) {  // the paper's route keeps FitAlignment's figures
+    out.rms_before_m = Rms(before_m2, n_samples);
+    out.rms_after_m = Rms(after_m2, n_samples);
+  }
   if (measurement) {
     out.rms_normalised_before = Rms(before_n, 3.0 * n_samples);
     out.rms_normalised_after = Rms(after_n, 3.0 * n_samples);

@@ -28,7 +28,7 @@
 // standard deviations (measurement space); loss_scale <= 0 picks it from the data: c = 2.5 x the
 // median residual norm at the start, fitted, then re-estimated once at that estimate and refitted
 // (for Gaussian residuals with sigma per component, the median of |r| is 1.54 sigma, so c = 3.8
-// sigma: about 0.1% of clean samples lie beyond it). A sample whose final weight is below
+// sigma: 0.2% of clean samples lie beyond it). A sample whose final weight is below
 // outlier_weight (0.5: |r| > 2c for Huber, > c for Cauchy) is reported as an outlier. A track is
 // flagged, by target id, when most of its samples are outliers: a different target, or the
 // reference of another one. With the squared loss the same rule is applied for the report only,
@@ -62,7 +62,7 @@
 // J^T J at the start and D = diag(N)^-1/2, so that units do not matter) and the condition number
 // of N~ (the square of the scaled Jacobian's) decides: above refuse_condition (1e10) the set is
 // refused with FailedPrecondition naming the parameters of the near-null directions (for example
-// EPSILON_A with EPSILON, TAU and BETA_A: a fourth rotation); above warn_condition (1e6) it is
+// EPSILON_A with EPSILON, TAU and BETA_A: a fourth rotation); above warn_condition (1e4) it is
 // fitted with a warning that gives the condition number and the most dependent parameters. A
 // parameter with no effect at all (a zero column) is refused by name.
 //
@@ -123,7 +123,7 @@ struct ExtendedFitOptions {
 
   // Observability thresholds on the condition number of the column-normalised normal matrix.
   double refuse_condition = 1e10;
-  double warn_condition = 1e6;
+  double warn_condition = 1e4;
 
   // A sample with a final loss weight below this is reported as an outlier.
   double outlier_weight = 0.5;
