@@ -25,3 +25,13 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME cli_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
                  $<TARGET_FILE:radalign> ${RADALIGN_VECTORS_DIR})
+
+# End-to-end: the started radalign-server over gRPC (grpcio), HTTP (curl), the CLI, promtool and a
+# real Prometheus; Debian's python3-grpcio, grpc-proto, curl and prometheus.
+if(TARGET radalign-server)
+  add_test(NAME e2e_test
+           COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e/e2e_test.py
+                   --server $<TARGET_FILE:radalign-server> --cli $<TARGET_FILE:radalign>
+                   --vectors ${RADALIGN_VECTORS_DIR} --proto ${PROJECT_SOURCE_DIR}/proto)
+  set_tests_properties(e2e_test PROPERTIES TIMEOUT 300)
+endif()

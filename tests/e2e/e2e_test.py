@@ -1,0 +1,795 @@
+#!/usr/bin/env python3
+"""End-to-end tests of radalign-server over its real transports (issue 3, "Tests / End-to-end").
+
+Starts the built server on free loopback ports and talks to it the way users do: a grpcio client
+with stubs that protoc generates here at test time, curl for HTTP/JSON, the `radalign` CLI,
+promtool and a real Prometheus server. Debian packages only (python3-grpcio, grpc-proto,
+protobuf-compiler-grpc, curl, prometheus); run with /usr/bin/python3.
+
+usage: e2e_test.py --server BIN --cli BIN --vectors DIR --proto DIR [unittest options]
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import queue
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+import urllib.parse
+import urllib.request
+
+import grpc
+from google.protobuf import descriptor_pb2, json_format
+
+ARGS = None  # the command line: binaries and directories
+PB = None  # the generated modules (generate_stubs)
+SERVER = None  # the server that every test class except ShutdownTest shares
+
+ARCSEC_PER_RAD = 648000.0 / math.pi
+NOISELESS_TOL_ARCSEC = 1e-3  # vectors/README.md
+NOISY_TOL_ARCSEC = 1e-2
+RMS_REL_TOL = 1e-6
+RMS_ABS_TOL_M = 1e-3
+GRPC_PROTO_DIR = "/usr/share/grpc-proto"  # Debian grpc-proto: health and reflection definitions
+SERVICE = "radalign.v1.AlignmentService"
+START_TIMEOUT_S = 30  # to the "listening on" lines
+CALL_TIMEOUT_S = 60  # any one gRPC call or HTTP exchange
+EXIT_TIMEOUT_S = 60  # from SIGTERM to exit, drain included
+PROMETHEUS_TIMEOUT_S = 60  # from start to the target being up with the counters
+BIAS_KEYS = ("epsilonRad", "tauRad", "betaARad")
+GRPC_CODE = {c.name: int(c.value[0]) for c in grpc.StatusCode}  # "INVALID_ARGUMENT" -> 3
+CURL_COULDNT_CONNECT = 7
+
+
+def go_code(name):
+    """The grpc_code label of go-grpc-prometheus: Go's codes.Code names ("InvalidArgument")."""
+    if name in ("OK", "CANCELLED"):
+        return {"OK": "OK", "CANCELLED": "Canceled"}[name]
+    return "".join(word.capitalize() for word in name.split("_"))
+
+
+
+def generate_stubs(out_dir):
+    """protoc + grpc_python_plugin for radalign.v1 and the standard health and reflection."""
+    protos = ["radalign/v1/alignment.proto", "grpc/health/v1/health.proto",
+              "grpc/reflection/v1alpha/reflection.proto"]
+    subprocess.run(["protoc", f"-I{ARGS.proto}", f"-I{GRPC_PROTO_DIR}", f"--python_out={out_dir}",
+                    f"--grpc_python_out={out_dir}",
+                    "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin", *protos],
+                   check=True, timeout=60)
+    sys.path.insert(0, out_dir)
+    # The standard definitions live in package grpc.*, which grpcio's own package `grpc` owns:
+    # let it find the generated grpc/health and grpc/reflection beside its modules.
+    grpc.__path__.append(os.path.join(out_dir, "grpc"))
+    from radalign.v1 import alignment_pb2, alignment_pb2_grpc  # noqa: E402
+    from grpc.health.v1 import health_pb2, health_pb2_grpc  # noqa: E402
+    from grpc.reflection.v1alpha import reflection_pb2, reflection_pb2_grpc  # noqa: E402
+    return argparse.Namespace(alignment=alignment_pb2, alignment_grpc=alignment_pb2_grpc,
+                              health=health_pb2, health_grpc=health_pb2_grpc,
+                              reflection=reflection_pb2, reflection_grpc=reflection_pb2_grpc)
+
+
+def load_vector(path):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def fit_vectors():
+    files = sorted(glob.glob(os.path.join(ARGS.vectors, "fit_*.json")))
+    if len(files) < 2:
+        raise AssertionError(f"expected the shared fit vectors in {ARGS.vectors}")
+    return files
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """radalign-server on free loopback ports; its output is kept for failure messages."""
+
+    LISTEN = re.compile(r"^(grpc|http) listening on (\S+):(\d+)\s*$")
+
+    def __init__(self, *extra_args):
+        self.log_dir = tempfile.TemporaryDirectory(prefix="radalign_e2e_server_")
+        self.stderr_path = os.path.join(self.log_dir.name, "stderr")
+        self.stdout_lines = []
+        self.ports = {}
+        ready = threading.Event()
+        with open(self.stderr_path, "wb") as stderr:
+            self.proc = subprocess.Popen(
+                [ARGS.server, "--grpc-listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0",
+                 *extra_args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=stderr,
+                text=True, bufsize=1)
+
+        def drain():  # always read stdout, so that request logs can never fill the pipe
+            for line in self.proc.stdout:
+                self.stdout_lines.append(line)
+                match = self.LISTEN.match(line)
+                if match:
+                    self.ports[match.group(1)] = (match.group(2), int(match.group(3)))
+                    if len(self.ports) == 2:
+                        ready.set()
+            ready.set()  # end of output: the process is gone
+
+        self.reader = threading.Thread(target=drain, daemon=True)
+        self.reader.start()
+        if not ready.wait(START_TIMEOUT_S) or len(self.ports) < 2:
+            output = self.output()
+            self.kill()
+            raise AssertionError(f"server did not print both listening lines within "
+                                 f"{START_TIMEOUT_S} s; output:\n{output}")
+        host, port = self.ports["grpc"]
+        self.grpc_address = f"{host}:{port}"
+        host, port = self.ports["http"]
+        self.http_port = port
+        self.http_url = f"http://{host}:{port}"
+        self.channel = grpc.insecure_channel(
+            self.grpc_address, options=[("grpc.max_receive_message_length", -1)])
+        self.alignment = PB.alignment_grpc.AlignmentServiceStub(self.channel)
+        self.health = PB.health_grpc.HealthStub(self.channel)
+
+    def output(self):
+        try:
+            with open(self.stderr_path, encoding="utf-8", errors="replace") as f:
+                stderr = f.read()
+        except OSError:
+            stderr = ""
+        return "stdout:\n" + "".join(self.stdout_lines)[-4000:] + "\nstderr:\n" + stderr[-4000:]
+
+    def terminate(self, timeout_s=EXIT_TIMEOUT_S):
+        """SIGTERM and wait; the exit status, or None if it had to be killed."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            return None
+        finally:
+            self.channel.close()
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        self.reader.join(5)
+
+    def close(self):
+        self.kill()
+        self.log_dir.cleanup()
+
+
+class CurlError(AssertionError):
+    def __init__(self, message, returncode):
+        super().__init__(message)
+        self.returncode = returncode
+
+
+class HttpReply:
+    def __init__(self, status, content_type, body):
+        self.status, self.content_type, self.body = status, content_type, body
+
+    def json(self):
+        return json.loads(self.body)
+
+
+def curl(url, method="GET", body=None, content_type="application/json", timeout_s=CALL_TIMEOUT_S):
+    """One exchange with curl; raises when curl itself fails (no connection, timeout)."""
+    with tempfile.TemporaryDirectory(prefix="radalign_e2e_curl_") as tmp:
+        out = os.path.join(tmp, "body")
+        cmd = ["curl", "-sS", "--max-time", str(timeout_s), "-o", out,
+               "-w", "%{http_code}\\n%{content_type}", "-X", method, url]
+        if body is not None:
+            data = os.path.join(tmp, "request")
+            with open(data, "wb") as f:
+                f.write(body if isinstance(body, bytes) else body.encode())
+            cmd += ["--data-binary", f"@{data}", "-H", "Expect:"]
+            if content_type is not None:
+                cmd += ["-H", f"content-type: {content_type}"]
+        result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s + 10,
+                                check=False)
+        if result.returncode != 0:
+            raise CurlError(f"curl {method} {url}: exit {result.returncode}: {result.stderr}",
+                            result.returncode)
+        status, _, ctype = result.stdout.partition("\n")
+        with open(out, "rb") as f:
+            return HttpReply(int(status), ctype, f.read().decode())
+
+
+def parse_metrics(text):
+    """Prometheus text format -> [(name, {label: value}, float)]."""
+    samples = []
+    label = re.compile(r'\s*([a-zA-Z_][a-zA-Z0-9_]*)="((?:[^"\\]|\\.)*)"\s*,?')
+    for line in text.splitlines():
+        if not line or line.startswith("#"):
+            continue
+        match = re.match(r"([a-zA-Z_:][a-zA-Z0-9_:]*)(\{.*\})?\s+(\S+)", line)
+        if not match:
+            raise AssertionError(f"not a sample line: {line!r}")
+        labels = dict(label.findall(match.group(2)[1:-1])) if match.group(2) else {}
+        samples.append((match.group(1), labels, float(match.group(3))))
+    return samples
+
+
+def metric_value(samples, name, **labels):
+    """The sum over the samples of `name` whose labels include `labels`."""
+    return sum(v for n, l, v in samples
+               if n == name and all(l.get(k) == str(x) for k, x in labels.items()))
+
+
+def paper_simulate_request(runs, include_tracks=True):
+    """The paper's scenario as the CLI prints it, so that all transports send the same."""
+    result = subprocess.run([ARGS.cli, "simulate", "--paper", "--runs", str(runs),
+                             "--print-request"], capture_output=True, text=True, timeout=60,
+                            check=True)
+    request = json.loads(result.stdout)
+    if not include_tracks:
+        request.pop("includeTracks", None)
+    return request
+
+
+class ServerTestCase(unittest.TestCase):
+    def setUp(self):
+        if SERVER is None or SERVER.proc.poll() is not None:
+            self.fail("the shared server is not running" +
+                      ("" if SERVER is None else "; output:\n" + SERVER.output()))
+        self.server = SERVER
+
+    def grpc_fit(self, request_json):
+        request = json_format.ParseDict(request_json, PB.alignment.FitRequest())
+        return self.server.alignment.Fit(request, timeout=CALL_TIMEOUT_S)
+
+    def http_post(self, route, body, **kwargs):
+        if not isinstance(body, (str, bytes)):
+            body = json.dumps(body)
+        return curl(self.server.http_url + route, "POST", body, **kwargs)
+
+    def assert_grpc_error(self, call, code, *fragments):
+        with self.assertRaises(grpc.RpcError) as raised:
+            call()
+        error = raised.exception
+        self.assertEqual(error.code(), code, error.details())
+        for fragment in fragments:
+            self.assertIn(fragment, error.details())
+        return error.details()
+
+    def assert_http_error(self, reply, status, code, *fragments):
+        """The HTTP error contract: the status and {"code", "message", "details"}."""
+        self.assertEqual(reply.status, status, reply.body)
+        self.assertTrue(reply.content_type.startswith("application/json"), reply.content_type)
+        body = reply.json()
+        self.assertEqual(body["code"], GRPC_CODE[code], body)
+        self.assertIsInstance(body["message"], str)
+        self.assertIsInstance(body["details"], list)
+        for fragment in fragments:
+            self.assertIn(fragment, body["message"])
+        return body["message"]
+
+
+class FitTest(ServerTestCase):
+    def test_grpc_fit_reaches_every_vectors_answer(self):
+        for path in fit_vectors():
+            with self.subTest(vector=os.path.basename(path)):
+                case = load_vector(path)
+                expected = case["expected"]
+                response = self.grpc_fit(case["request"])
+                tol = NOISELESS_TOL_ARCSEC if "noiseless" in path else NOISY_TOL_ARCSEC
+                got = json_format.MessageToDict(response.bias)
+                for key in BIAS_KEYS:
+                    error_arcsec = abs(got.get(key, 0.0) - expected["biasRad"][key])
+                    self.assertLess(error_arcsec * ARCSEC_PER_RAD, tol, key)
+                self.assertEqual(response.samples, expected["samples"])
+                self.assertAlmostEqual(response.rms_before_m, expected["rmsBeforeM"],
+                                       delta=RMS_REL_TOL * expected["rmsBeforeM"])
+                self.assertAlmostEqual(response.rms_after_m, expected["rmsAfterM"],
+                                       delta=RMS_REL_TOL * expected["rmsAfterM"] + RMS_ABS_TOL_M)
+                self.assertEqual(len(response.tracks), len(case["request"]["tracks"]))
+
+    def test_http_gives_the_same_answers_as_grpc(self):
+        for path in fit_vectors():
+            with self.subTest(vector=os.path.basename(path)):
+                request = load_vector(path)["request"]
+                over_grpc = self.grpc_fit(request)
+                reply = self.http_post("/v1/alignment:fit", request)
+                self.assertEqual(reply.status, 200, reply.body)
+                self.assertTrue(reply.content_type.startswith("application/json"),
+                                reply.content_type)
+                body = reply.json()
+                for key in BIAS_KEYS:  # identical, not merely close: the same computation
+                    self.assertEqual(body["bias"].get(key, 0.0),
+                                     json_format.MessageToDict(over_grpc.bias).get(key, 0.0), key)
+                over_http = json_format.Parse(reply.body, PB.alignment.FitResponse())
+                self.assertEqual(over_http, over_grpc)
+
+    def test_snake_case_names_are_accepted_over_http(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        snake = json_format.MessageToDict(json_format.ParseDict(request, PB.alignment.FitRequest()),
+                                          preserving_proto_field_name=True)
+        self.assertIn("range_m", snake["tracks"][0])
+        reply = self.http_post("/v1/alignment:fit", snake)
+        self.assertEqual(reply.status, 200, reply.body)
+        self.assertEqual(json_format.Parse(reply.body, PB.alignment.FitResponse()),
+                         self.grpc_fit(request))
+
+
+class SimulateTest(ServerTestCase):
+    def test_simulate_over_both_transports(self):
+        request_json = paper_simulate_request(runs=4)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        over_grpc = self.server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+        self.assertEqual(len(over_grpc.rms_vs_time), len(request.report_times_s))
+        self.assertEqual([p.time_s for p in over_grpc.rms_vs_time], list(request.report_times_s))
+        self.assertEqual(len(over_grpc.targets), 4)
+        self.assertEqual(len(over_grpc.tracks), 4)  # include_tracks
+        self.assertEqual(len(over_grpc.fit_request.tracks), 4)
+
+        reply = self.http_post("/v1/scenarios:simulate", request_json)
+        self.assertEqual(reply.status, 200, reply.body[:500])
+        over_http = json_format.Parse(reply.body, PB.alignment.SimulateResponse())
+        self.assertEqual(over_http, over_grpc)  # seeded: the same runs on either transport
+
+        # Run 0's tracks, sent back to Fit, give the bias the data was made with, to within
+        # what the noise allows: the paper's floor of half the misalignment.
+        fit = self.server.alignment.Fit(over_grpc.fit_request, timeout=CALL_TIMEOUT_S)
+        truth = request.true_bias
+        error = math.hypot(fit.bias.epsilon_rad - truth.epsilon_rad,
+                           fit.bias.tau_rad - truth.tau_rad, fit.bias.beta_a_rad - truth.beta_a_rad)
+        misalignment = math.hypot(truth.epsilon_rad, truth.tau_rad, truth.beta_a_rad)
+        self.assertLess(error, misalignment / 2)
+
+
+class OperationsTest(ServerTestCase):
+    def test_grpc_health_is_serving(self):
+        response = self.server.health.Check(PB.health.HealthCheckRequest(service=""),
+                                            timeout=CALL_TIMEOUT_S)
+        self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
+
+    def test_http_probes_answer_200(self):
+        for route in ("/healthz", "/readyz"):
+            with self.subTest(route=route):
+                self.assertEqual(curl(self.server.http_url + route).status, 200)
+
+    def reflect(self, **request_fields):
+        stub = PB.reflection_grpc.ServerReflectionStub(self.server.channel)
+        request = PB.reflection.ServerReflectionRequest(**request_fields)
+        responses = list(stub.ServerReflectionInfo(iter([request]), timeout=CALL_TIMEOUT_S))
+        self.assertEqual(len(responses), 1)
+        return responses[0]
+
+    def test_reflection_lists_and_describes_the_service(self):
+        listed = self.reflect(list_services="")
+        names = {s.name for s in listed.list_services_response.service}
+        self.assertIn(SERVICE, names)
+        self.assertIn("grpc.health.v1.Health", names)
+
+        described = self.reflect(file_containing_symbol=SERVICE)
+        files = [descriptor_pb2.FileDescriptorProto.FromString(b)
+                 for b in described.file_descriptor_response.file_descriptor_proto]
+        services = {f"{f.package}.{s.name}": {m.name for m in s.method}
+                    for f in files for s in f.service}
+        self.assertEqual(services.get(SERVICE), {"Fit", "Simulate"}, services)
+
+
+def bad_fit_requests():
+    """(name, request JSON, fragments the message must hold) for the validation rules."""
+    base = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+
+    def variant(change):
+        request = json.loads(json.dumps(base))
+        change(request)
+        return request
+
+    def sin_over_one(r):
+        r["tracks"][2]["sinPhiB"][17] = 1.5
+
+    def negative_range(r):
+        r["tracks"][0]["rangeM"][3] = -1.0
+
+    def short_array(r):
+        del r["tracks"][1]["sinPhiB"][5]
+
+    def time_backwards(r):
+        r["tracks"][3]["timeS"][10] = r["tracks"][3]["timeS"][9] - 1.0
+
+    return [
+        ("|sin| > 1", variant(sin_over_one), ["tracks[2].sin_phi_b[17]"]),
+        ("range <= 0", variant(negative_range), ["tracks[0].range_m[3]"]),
+        ("unequal lengths", variant(short_array), ["tracks[1].sin_phi_b"]),
+        ("time decreasing", variant(time_backwards), ["tracks[3].time_s[10]"]),
+    ]
+
+
+class ErrorTest(ServerTestCase):
+    def test_bad_fit_requests_name_the_field_on_both_transports(self):
+        for name, request, fragments in bad_fit_requests():
+            with self.subTest(case=name):
+                grpc_message = self.assert_grpc_error(lambda: self.grpc_fit(request),
+                                                      grpc.StatusCode.INVALID_ARGUMENT, *fragments)
+                reply = self.http_post("/v1/alignment:fit", request)
+                http_message = self.assert_http_error(reply, 400, "INVALID_ARGUMENT", *fragments)
+                self.assertEqual(http_message, grpc_message)  # one error, mapped per transport
+
+    def test_over_a_request_limit_is_resource_exhausted(self):
+        request_json = paper_simulate_request(runs=1)
+        request_json["monteCarloRuns"] = 1_000_000
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        self.assert_grpc_error(lambda: self.server.alignment.Simulate(request,
+                                                                      timeout=CALL_TIMEOUT_S),
+                               grpc.StatusCode.RESOURCE_EXHAUSTED, "monte_carlo_runs")
+        reply = self.http_post("/v1/scenarios:simulate", request_json)
+        self.assert_http_error(reply, 429, "RESOURCE_EXHAUSTED", "monte_carlo_runs")
+
+    def test_http_body_errors(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        unknown = json.loads(json.dumps(request))
+        unknown["tracks"][2]["rangeMeters"] = []
+        self.assert_http_error(self.http_post("/v1/alignment:fit", unknown), 400,
+                               "INVALID_ARGUMENT", "rangeMeters")
+        self.assert_http_error(self.http_post("/v1/alignment:fit", '{"tracks": ['), 400,
+                               "INVALID_ARGUMENT")
+        self.assert_http_error(self.http_post("/v1/alignment:fit", '{"options": {"solver": "X"}}'),
+                               400, "INVALID_ARGUMENT", "options.solver")
+        reply = self.http_post("/v1/alignment:fit", json.dumps(request), content_type="text/plain")
+        self.assertEqual(reply.status, 415, reply.body)
+        self.assertEqual(reply.json()["code"], GRPC_CODE["INVALID_ARGUMENT"], reply.body)
+
+    def test_http_routes_and_methods(self):
+        self.assert_http_error(curl(self.server.http_url + "/v1/nothing:here", "POST", "{}"), 404,
+                               "NOT_FOUND")
+        self.assert_http_error(curl(self.server.http_url + "/nothing"), 404, "NOT_FOUND")
+        reply = curl(self.server.http_url + "/v1/alignment:fit")  # GET
+        self.assertEqual(reply.status, 405, reply.body)
+        self.assertIn("code", reply.json())
+        reply = curl(self.server.http_url + "/metrics", "POST", "{}")
+        self.assertEqual(reply.status, 405, reply.body)
+
+    def test_over_the_size_limit(self):
+        # The default limit is 64 MiB on both transports (issue 3); one byte more of a body.
+        limit = 64 << 20
+        reply = self.http_post("/v1/alignment:fit", b" " * (limit + 1) + b"{}")
+        self.assert_http_error(reply, 413, "RESOURCE_EXHAUSTED")
+        # gRPC: a payload over the receive limit is refused before it is parsed.
+        raw = self.server.channel.unary_unary(f"/{SERVICE}/Fit",
+                                              request_serializer=lambda b: b,
+                                              response_deserializer=lambda b: b)
+        self.assert_grpc_error(lambda: raw(b"\0" * (limit + 1), timeout=CALL_TIMEOUT_S),
+                               grpc.StatusCode.RESOURCE_EXHAUSTED)
+
+
+class MetricsTest(ServerTestCase):
+    def scrape(self):
+        reply = curl(self.server.http_url + "/metrics")
+        self.assertEqual(reply.status, 200)
+        self.assertTrue(reply.content_type.startswith("text/plain"), reply.content_type)
+        self.assertIn("version=0.0.4", reply.content_type)
+        return reply.body
+
+    def test_promtool_passes_and_counters_count(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        before = parse_metrics(self.scrape())
+        for _ in range(2):
+            self.grpc_fit(request)
+        self.assert_grpc_error(lambda: self.grpc_fit(bad_fit_requests()[0][1]),
+                               grpc.StatusCode.INVALID_ARGUMENT)
+        self.assertEqual(self.http_post("/v1/alignment:fit", request).status, 200)
+        self.assertEqual(self.http_post("/v1/alignment:fit", "{").status, 400)
+        text = self.scrape()
+        after = parse_metrics(text)
+
+        check = subprocess.run(["promtool", "check", "metrics"], input=text, capture_output=True,
+                               text=True, timeout=60, check=False)
+        self.assertEqual(check.returncode, 0, check.stdout + check.stderr)
+
+        def delta(name, **labels):
+            return metric_value(after, name, **labels) - metric_value(before, name, **labels)
+
+        fit = {"grpc_service": SERVICE, "grpc_method": "Fit", "grpc_type": "unary"}
+        self.assertEqual(delta("grpc_server_started_total", **fit), 3)
+        self.assertEqual(delta("grpc_server_handled_total", grpc_code="OK", **fit), 2)
+        self.assertEqual(
+            delta("grpc_server_handled_total", grpc_code=go_code("INVALID_ARGUMENT"), **fit), 1)
+        self.assertEqual(delta("grpc_server_handling_seconds_count", **fit), 3)
+        route = {"method": "POST", "route": "/v1/alignment:fit"}
+        self.assertEqual(delta("http_requests_total", code="200", **route), 1)
+        self.assertEqual(delta("http_requests_total", code="400", **route), 1)
+        self.assertEqual(delta("http_request_duration_seconds_count", **route), 2)
+        # Label sets are resolved at start-up: a method not yet called is already there at 0.
+        names = {(n, l.get("grpc_method"), l.get("grpc_code")) for n, l, _ in after}
+        self.assertIn(("grpc_server_handled_total", "Simulate", go_code("DEADLINE_EXCEEDED")), names)
+
+    def test_prometheus_scrapes_the_service(self):
+        self.grpc_fit(load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"])
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_prometheus_") as tmp:
+            config = os.path.join(tmp, "prometheus.yml")
+            with open(config, "w", encoding="utf-8") as f:
+                f.write("global:\n  scrape_interval: 1s\n  scrape_timeout: 1s\n"
+                        "scrape_configs:\n  - job_name: radalign\n"
+                        f"    static_configs:\n      - targets: ['127.0.0.1:{self.server.http_port}']\n")
+            port = free_port()
+            with open(os.path.join(tmp, "log"), "wb") as log:
+                prometheus = subprocess.Popen(
+                    ["prometheus", f"--config.file={config}",
+                     f"--storage.tsdb.path={os.path.join(tmp, 'data')}",
+                     f"--web.listen-address=127.0.0.1:{port}"],
+                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                api = f"http://127.0.0.1:{port}/api/v1/"
+                target = self.poll(lambda: self.target_up(api), "the radalign target up")
+                self.assertEqual(target["scrapeUrl"],
+                                 f"http://127.0.0.1:{self.server.http_port}/metrics")
+                query = ('grpc_server_handled_total{job="radalign",grpc_method="Fit",'
+                         'grpc_code="OK"}')
+                result = self.poll(lambda: self.query(api, query), "the Fit counter in a query")
+                self.assertGreaterEqual(float(result[0]["value"][1]), 1)
+                http = self.poll(lambda: self.query(api, 'http_requests_total{job="radalign"}'),
+                                 "the HTTP counter in a query")
+                self.assertIn("/metrics", {r["metric"].get("route") for r in http})
+            except AssertionError:
+                with open(os.path.join(tmp, "log"), encoding="utf-8", errors="replace") as f:
+                    sys.stderr.write("prometheus log:\n" + f.read()[-3000:])
+                raise
+            finally:
+                prometheus.terminate()
+                try:
+                    prometheus.wait(20)
+                except subprocess.TimeoutExpired:
+                    prometheus.kill()
+                    prometheus.wait(10)
+
+    @staticmethod
+    def poll(get, what):
+        deadline = time.monotonic() + PROMETHEUS_TIMEOUT_S
+        last_error = None
+        while time.monotonic() < deadline:
+            try:
+                value = get()
+                if value:
+                    return value
+            except OSError as error:  # not listening yet
+                last_error = error
+            time.sleep(0.5)
+        raise AssertionError(f"no {what} within {PROMETHEUS_TIMEOUT_S} s ({last_error})")
+
+    @staticmethod
+    def get_json(url):
+        with urllib.request.urlopen(url, timeout=10) as reply:
+            body = json.load(reply)
+        if body.get("status") != "success":
+            raise AssertionError(body)
+        return body["data"]
+
+    def target_up(self, api):
+        for target in self.get_json(api + "targets")["activeTargets"]:
+            if target["labels"].get("job") == "radalign" and target["health"] == "up":
+                return target
+        return None
+
+    def query(self, api, expression):
+        return self.get_json(api + "query?" + urllib.parse.urlencode({"query": expression}))[
+            "result"]
+
+
+class CliTest(ServerTestCase):
+    def cli(self, *args, timeout=CALL_TIMEOUT_S):
+        return subprocess.run([ARGS.cli, *args], capture_output=True, text=True,
+                              timeout=timeout, check=False)
+
+    def transports(self):
+        return [["--local"], ["--grpc", self.server.grpc_address], ["--http", self.server.http_url]]
+
+    def test_the_same_json_over_every_transport(self):
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            fit = os.path.join(tmp, "fit.json")
+            with open(fit, "w", encoding="utf-8") as f:
+                json.dump(load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"],
+                          f)
+            outputs = {}
+            for transport in self.transports():
+                result = self.cli("fit", *transport, fit)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                outputs[transport[0]] = result.stdout
+            self.assertIn("biasStddev", outputs["--local"])
+            self.assertEqual(outputs["--grpc"], outputs["--local"])
+            self.assertEqual(outputs["--http"], outputs["--local"])
+
+            outputs = {}
+            for transport in self.transports():
+                result = self.cli("simulate", *transport, "--paper", "--runs", "3", "--format",
+                                  "json")
+                self.assertEqual(result.returncode, 0, result.stderr)
+                outputs[transport[0]] = result.stdout
+            self.assertIn("rmsVsTime", outputs["--local"])
+            self.assertEqual(outputs["--grpc"], outputs["--local"])
+            self.assertEqual(outputs["--http"], outputs["--local"])
+
+    def test_bad_input_reads_the_same_over_every_transport(self):
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            bad = os.path.join(tmp, "bad.json")
+            with open(bad, "w", encoding="utf-8") as f:
+                json.dump(bad_fit_requests()[0][1], f)
+            lines = {}
+            for transport in self.transports():
+                result = self.cli("fit", *transport, bad)
+                self.assertEqual(result.returncode, 2, result.stderr)
+                self.assertEqual(result.stdout, "")
+                lines[transport[0]] = result.stderr
+            self.assertIn("tracks[2].sin_phi_b[17]", lines["--local"])
+            self.assertEqual(len(lines["--local"].splitlines()), 1)
+            self.assertEqual(lines["--grpc"], lines["--local"])
+            self.assertEqual(lines["--http"], lines["--local"])
+
+    def test_health_command(self):
+        for transport in self.transports()[1:]:
+            with self.subTest(transport=transport[0]):
+                result = self.cli("health", *transport)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                self.assertIn("SERVING", result.stdout)
+                self.assertNotIn("NOT_SERVING", result.stdout)
+
+    def test_ctrl_c_cancels_a_remote_simulate(self):
+        before = parse_metrics(curl(self.server.http_url + "/metrics").body)
+        proc = subprocess.Popen([ARGS.cli, "simulate", "--grpc", self.server.grpc_address,
+                                 "--paper", "--runs", "20000", "--format", "json"],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            self.wait_for_simulate_started(before)
+            proc.send_signal(signal.SIGINT)
+            stdout, stderr = proc.communicate(timeout=CALL_TIMEOUT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate(timeout=10)
+        self.assertEqual(proc.returncode, 130, stderr)
+        self.assertIn("interrupted", stderr)
+        self.assertEqual(stdout, "")
+        # The server saw the cancellation (and stopped its Monte Carlo: the next test's calls
+        # would otherwise queue behind 20,000 runs).
+        simulate = {"grpc_method": "Simulate", "grpc_code": go_code("CANCELLED")}
+        deadline = time.monotonic() + CALL_TIMEOUT_S
+        while True:
+            after = parse_metrics(curl(self.server.http_url + "/metrics").body)
+            if metric_value(after, "grpc_server_handled_total", **simulate) > \
+                    metric_value(before, "grpc_server_handled_total", **simulate):
+                break
+            self.assertLess(time.monotonic(), deadline, "no CANCELLED Simulate in the metrics")
+            time.sleep(0.2)
+
+    def wait_for_simulate_started(self, before):
+        wait_for_started(self.server, before, "Simulate", 1)
+
+
+def wait_for_started(server, before, method, count):
+    """Until grpc_server_started_total for `method` has grown by `count` since `before`."""
+    deadline = time.monotonic() + CALL_TIMEOUT_S
+    labels = {"grpc_method": method}
+    while True:
+        now = parse_metrics(curl(server.http_url + "/metrics").body)
+        if metric_value(now, "grpc_server_started_total", **labels) - \
+                metric_value(before, "grpc_server_started_total", **labels) >= count:
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{method} did not start within {CALL_TIMEOUT_S} s")
+        time.sleep(0.05)
+
+
+class ShutdownTest(unittest.TestCase):
+    """SIGTERM: NOT_SERVING, stop accepting, drain what is in flight, exit 0 (its own server)."""
+
+    def setUp(self):
+        self.server = Server()
+        self.addCleanup(self.server.close)
+
+    def test_sigterm_during_a_long_simulate_drains_and_exits_0(self):
+        server = self.server
+        # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
+        # within the drain deadline.
+        request_json = paper_simulate_request(runs=600, include_tracks=False)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        before = parse_metrics(curl(server.http_url + "/metrics").body)
+        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
+                         daemon=True).start()
+        wait_for_started(server, before, "Simulate", 1)
+        self.wait_for_http_in_flight()
+
+        health = PB.health_grpc.HealthStub(server.channel)
+        server.proc.send_signal(signal.SIGTERM)
+        # Health turns away from SERVING (NOT_SERVING, or the listener is already closed).
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                status = health.Check(PB.health.HealthCheckRequest(), timeout=2).status
+            except grpc.RpcError as error:
+                status = error.code()
+            if status != PB.health.HealthCheckResponse.SERVING:
+                break
+            self.assertLess(time.monotonic(), deadline, "still SERVING 10 s after SIGTERM")
+            time.sleep(0.05)
+        self.assertNotEqual(status, PB.health.HealthCheckResponse.SERVING)
+
+        # Both calls in flight complete, in full.
+        response = over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertEqual(len(response.rms_vs_time), len(request.report_times_s))
+        self.assertEqual(response.monte_carlo_runs, 600)
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)
+        self.assertEqual(reply.status, 200, reply.body[:500])
+        self.assertEqual(json_format.Parse(reply.body, PB.alignment.SimulateResponse()), response)
+
+        code = server.terminate()
+        self.assertEqual(code, 0, server.output())
+        # And nothing listens any more.
+        with self.assertRaises(CurlError) as raised:
+            curl(server.http_url + "/healthz", timeout_s=5)
+        self.assertEqual(raised.exception.returncode, CURL_COULDNT_CONNECT)
+
+    def post_catching(self, request_json):
+        try:
+            return curl(self.server.http_url + "/v1/scenarios:simulate", "POST",
+                        json.dumps(request_json))
+        except AssertionError as error:
+            return error
+
+    def wait_for_http_in_flight(self):
+        """Until the server counts both Simulate calls in flight, one per transport."""
+        deadline = time.monotonic() + CALL_TIMEOUT_S
+        while True:
+            samples = parse_metrics(curl(self.server.http_url + "/metrics").body)
+            in_flight = {t: metric_value(samples, "radalign_requests_in_flight", transport=t)
+                         for t in ("grpc", "http")}
+            if in_flight["grpc"] >= 1 and in_flight["http"] >= 1:
+                return
+            if time.monotonic() > deadline:
+                raise AssertionError(f"not both requests in flight within {CALL_TIMEOUT_S} s: "
+                                     f"{in_flight}")
+            time.sleep(0.05)
+
+
+def setUpModule():  # noqa: N802 (unittest's name)
+    global SERVER
+    SERVER = Server()
+
+
+def tearDownModule():  # noqa: N802
+    if SERVER is None:
+        return
+    try:
+        code = SERVER.terminate()
+        if code != 0:
+            raise AssertionError(f"the shared server exited {code} after SIGTERM:\n"
+                                 f"{SERVER.output()}")
+    finally:
+        SERVER.close()
+
+
+def main():
+    global ARGS, PB
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--server", required=True)
+    parser.add_argument("--cli", required=True)
+    parser.add_argument("--vectors", required=True)
+    parser.add_argument("--proto", required=True)
+    ARGS, rest = parser.parse_known_args()
+    for tool in ("protoc", "curl", "promtool", "prometheus"):
+        if shutil.which(tool) is None:
+            sys.exit(f"e2e_test: {tool} is not installed")
+    with tempfile.TemporaryDirectory(prefix="radalign_e2e_stubs_") as stubs:
+        PB = generate_stubs(stubs)
+        unittest.main(argv=[sys.argv[0], "-v", *rest])
+
+
+if __name__ == "__main__":
+    main()
