@@ -161,8 +161,9 @@ class CliTest(unittest.TestCase):
         address = f"127.0.0.1:{closed_port()}"
         env = dict(os.environ, RADALIGN_ADDRESS=address)
         self.assert_failure(run("fit", request, env=env), f"--grpc {address}", "UNAVAILABLE")
-        self.assert_failure(run("simulate", "--paper", "--runs", "2", env=env),
-                            f"--grpc {address}", "UNAVAILABLE")
+        simulate = self.write("simulate.json",
+                              run("simulate", "--paper", "--runs", "2", "--print-request").stdout)
+        self.assert_failure(run("simulate", simulate, env=env), f"--grpc {address}", "UNAVAILABLE")
         self.assert_failure(run("health", env=env), f"--grpc {address}", "UNAVAILABLE")
         # Without RADALIGN_ADDRESS the documented default address.
         env.pop("RADALIGN_ADDRESS")

@@ -165,6 +165,7 @@ class Server:
             self.proc.kill()
             self.proc.wait(10)
         self.reader.join(5)
+        self.proc.stdout.close()
 
     def close(self):
         self.kill()
@@ -604,10 +605,12 @@ class CliTest(ServerTestCase):
             self.assertEqual(outputs["--grpc"], outputs["--local"])
             self.assertEqual(outputs["--http"], outputs["--local"])
 
+            simulate = os.path.join(tmp, "simulate.json")
+            with open(simulate, "w", encoding="utf-8") as f:
+                json.dump(paper_simulate_request(runs=3), f)
             outputs = {}
             for transport in self.transports():
-                result = self.cli("simulate", *transport, "--paper", "--runs", "3", "--format",
-                                  "json")
+                result = self.cli("simulate", *transport, simulate)
                 self.assertEqual(result.returncode, 0, result.stderr)
                 outputs[transport[0]] = result.stdout
             self.assertIn("rmsVsTime", outputs["--local"])
@@ -687,15 +690,16 @@ def wait_for_started(server, before, method, count):
 class ShutdownTest(unittest.TestCase):
     """SIGTERM: NOT_SERVING, stop accepting, drain what is in flight, exit 0 (its own server)."""
 
-    def setUp(self):
-        self.server = Server()
+    def start(self, *args):
+        self.server = Server(*args)
         self.addCleanup(self.server.close)
+        return self.server
 
     def test_sigterm_during_a_long_simulate_drains_and_exits_0(self):
-        server = self.server
+        server = self.start()
         # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
         # within the drain deadline.
-        request_json = paper_simulate_request(runs=600, include_tracks=False)
+        request_json = paper_simulate_request(runs=200, include_tracks=False)
         request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
         before = parse_metrics(curl(server.http_url + "/metrics").body)
         over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
@@ -705,25 +709,13 @@ class ShutdownTest(unittest.TestCase):
         wait_for_started(server, before, "Simulate", 1)
         self.wait_for_http_in_flight()
 
-        health = PB.health_grpc.HealthStub(server.channel)
         server.proc.send_signal(signal.SIGTERM)
-        # Health turns away from SERVING (NOT_SERVING, or the listener is already closed).
-        deadline = time.monotonic() + 10
-        while True:
-            try:
-                status = health.Check(PB.health.HealthCheckRequest(), timeout=2).status
-            except grpc.RpcError as error:
-                status = error.code()
-            if status != PB.health.HealthCheckResponse.SERVING:
-                break
-            self.assertLess(time.monotonic(), deadline, "still SERVING 10 s after SIGTERM")
-            time.sleep(0.05)
-        self.assertNotEqual(status, PB.health.HealthCheckResponse.SERVING)
+        self.wait_not_serving()
 
         # Both calls in flight complete, in full.
         response = over_grpc.result(timeout=CALL_TIMEOUT_S)
         self.assertEqual(len(response.rms_vs_time), len(request.report_times_s))
-        self.assertEqual(response.monte_carlo_runs, 600)
+        self.assertEqual(response.monte_carlo_runs, 200)
         reply = over_http.get(timeout=CALL_TIMEOUT_S)
         self.assertIsInstance(reply, HttpReply, reply)
         self.assertEqual(reply.status, 200, reply.body[:500])
@@ -735,6 +727,55 @@ class ShutdownTest(unittest.TestCase):
         with self.assertRaises(CurlError) as raised:
             curl(server.http_url + "/healthz", timeout_s=5)
         self.assertEqual(raised.exception.returncode, CURL_COULDNT_CONNECT)
+
+    def test_past_the_drain_deadline_calls_end_cleanly_and_it_exits_0(self):
+        server = self.start("--drain-timeout-s", "0.5")
+        # Minutes of Monte Carlo: the server exits in time only if the drain deadline cancels it.
+        request_json = paper_simulate_request(runs=100_000, include_tracks=False)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        before = parse_metrics(curl(server.http_url + "/metrics").body)
+        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
+                         daemon=True).start()
+        wait_for_started(server, before, "Simulate", 1)
+        self.wait_for_http_in_flight()
+
+        server.proc.send_signal(signal.SIGTERM)
+        self.wait_not_serving()
+        with self.assertRaises(grpc.RpcError) as raised:
+            over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertIn(raised.exception.code(),
+                      (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.CANCELLED),
+                      raised.exception.details())
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)  # an answer, not a dropped connection
+        self.assert_http_unavailable(reply)
+        code = server.terminate()
+        self.assertEqual(code, 0, server.output())
+
+    def assert_http_unavailable(self, reply):
+        """503 with the error body; the code says why: UNAVAILABLE, or CANCELLED (API.md leaves
+        CANCELLED's status open; the server maps it to 503, since an HTTP client cannot cancel)."""
+        self.assertEqual(reply.status, 503, reply.body)
+        body = reply.json()
+        self.assertIn(body["code"], (GRPC_CODE["UNAVAILABLE"], GRPC_CODE["CANCELLED"]), body)
+        self.assertTrue(body["message"], body)
+        self.assertIsInstance(body["details"], list)
+
+    def wait_not_serving(self):
+        """Health turns away from SERVING: NOT_SERVING, or the listener is already closed."""
+        health = PB.health_grpc.HealthStub(self.server.channel)
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                status = health.Check(PB.health.HealthCheckRequest(), timeout=2).status
+            except grpc.RpcError as error:
+                status = error.code()
+            if status != PB.health.HealthCheckResponse.SERVING:
+                return status
+            self.assertLess(time.monotonic(), deadline, "still SERVING 10 s after SIGTERM")
+            time.sleep(0.05)
 
     def post_catching(self, request_json):
         try:
