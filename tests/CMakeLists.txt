@@ -26,3 +26,10 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 add_test(NAME cli_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
                  $<TARGET_FILE:radalign> ${RADALIGN_VECTORS_DIR})
+
+# The service (server/service): adapters, router, error mapping, settings and metrics without a
+# socket, and one in-process server on free ports.
+radalign_add_test(service_test service_test.cc)
+target_link_libraries(service_test PRIVATE radalign::service)
+radalign_add_test(server_test server_test.cc)
+target_link_libraries(server_test PRIVATE radalign::service)

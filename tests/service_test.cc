@@ -1,0 +1,473 @@
+// The service's pieces without a socket: the error mapping of both transports, the HTTP router,
+// the bytes-to-bytes handlers with their cancellation and deadline, the worker pool's bound, the
+// settings and the metrics' exposition.
+#include <google/protobuf/util/json_util.h>
+#include <grpcpp/impl/codegen/proto_utils.h>
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <future>
+#include <map>
+#include <optional>
+#include <string>
+#include <thread>
+
+#include "api/json.h"
+#include "google/rpc/error_details.pb.h"
+#include "google/rpc/status.pb.h"
+#include "service/call.h"
+#include "service/error_mapping.h"
+#include "service/handlers.h"
+#include "service/http_router.h"
+#include "service/metrics.h"
+#include "service/options.h"
+#include "service/worker_pool.h"
+#include "vectors.h"
+
+namespace radalign::service {
+namespace {
+
+using api::ErrorCode;
+
+v1::FitRequest VectorRequest(const std::string& file) {
+  const auto vector = testing::LoadJson(testing::VectorPath(file));
+  std::string json;
+  EXPECT_TRUE(
+      google::protobuf::util::MessageToJsonString(testing::Field(vector, "request"), &json).ok());
+  auto request = api::ParseJsonAs<v1::FitRequest>(json);
+  EXPECT_TRUE(request.ok()) << request.error().message;
+  return *request;
+}
+
+grpc::ByteBuffer ToBytes(const google::protobuf::Message& message) {
+  grpc::ByteBuffer bytes;
+  bool own = false;
+  EXPECT_TRUE(
+      grpc::SerializationTraits<google::protobuf::Message>::Serialize(message, &bytes, &own).ok());
+  return bytes;
+}
+
+template <class M>
+M FromBytes(const grpc::ByteBuffer& bytes) {
+  grpc::ByteBuffer copy(bytes);
+  M message;
+  EXPECT_TRUE(grpc::SerializationTraits<M>::Deserialize(&copy, &message).ok());
+  return message;
+}
+
+// --- error mapping -------------------------------------------------------------------------------
+
+TEST(ErrorMapping, EveryApiCodeHasOneGrpcCodeAndOneHttpStatus) {
+  struct Row {
+    ErrorCode code;
+    grpc::StatusCode grpc;
+    int http;
+  };
+  const Row rows[] = {
+      {ErrorCode::kInvalidArgument, grpc::StatusCode::INVALID_ARGUMENT, 400},
+      {ErrorCode::kFailedPrecondition, grpc::StatusCode::FAILED_PRECONDITION, 400},
+      {ErrorCode::kResourceExhausted, grpc::StatusCode::RESOURCE_EXHAUSTED, 429},
+      {ErrorCode::kDeadlineExceeded, grpc::StatusCode::DEADLINE_EXCEEDED, 504},
+      {ErrorCode::kCancelled, grpc::StatusCode::CANCELLED, 503},
+      {ErrorCode::kUnimplemented, grpc::StatusCode::UNIMPLEMENTED, 501},
+      {ErrorCode::kInternal, grpc::StatusCode::INTERNAL, 500},
+      {ErrorCode::kNotFound, grpc::StatusCode::NOT_FOUND, 404},
+  };
+  for (const Row& row : rows) {
+    SCOPED_TRACE(std::string(api::ErrorCodeName(row.code)));
+    EXPECT_EQ(GrpcCode(row.code), row.grpc);
+    EXPECT_EQ(HttpStatus(row.code), row.http);
+    // The canonical names agree between the API layer and gRPC.
+    EXPECT_EQ(GrpcCodeName(row.grpc), api::ErrorCodeName(row.code));
+    const grpc::Status status = ToGrpcStatus({row.code, "x: y"});
+    EXPECT_EQ(status.error_code(), row.grpc);
+    EXPECT_EQ(status.error_message(), "x: y");
+    const HttpError http = ToHttpError({row.code, "x: y"});
+    EXPECT_EQ(http.http_status, row.http);
+    EXPECT_EQ(http.code, row.grpc);
+  }
+}
+
+TEST(ErrorMapping, SplitsTheFieldPathOffTheReason) {
+  auto v = SplitFieldViolation("tracks[2].sin_phi_b[17]: |value| > 1");
+  ASSERT_TRUE(v.has_value());
+  EXPECT_EQ(v->field, "tracks[2].sin_phi_b[17]");
+  EXPECT_EQ(v->description, "|value| > 1");
+  v = SplitFieldViolation("options.max_evaluations: 0 < value <= 10000000");
+  ASSERT_TRUE(v.has_value());
+  EXPECT_EQ(v->field, "options.max_evaluations");
+  // Not a field: prose, a broken index, the JSON parser's root, no reason.
+  EXPECT_FALSE(SplitFieldViolation("invalid JSON: Unexpected token near '{'"));
+  EXPECT_FALSE(SplitFieldViolation("tracks[x].range_m: bad"));
+  EXPECT_FALSE(SplitFieldViolation("tracks[1: bad"));
+  EXPECT_FALSE(SplitFieldViolation("request: Root element must be a message."));
+  EXPECT_FALSE(SplitFieldViolation("tracks"));
+  EXPECT_FALSE(SplitFieldViolation(""));
+}
+
+TEST(ErrorMapping, GrpcInvalidArgumentCarriesBadRequestDetails) {
+  const grpc::Status status =
+      ToGrpcStatus(api::InvalidArgument("tracks[2].sin_phi_b[17]: |value| > 1"));
+  google::rpc::Status details;
+  ASSERT_TRUE(details.ParseFromString(status.error_details()));
+  EXPECT_EQ(details.code(), static_cast<int>(grpc::StatusCode::INVALID_ARGUMENT));
+  EXPECT_EQ(details.message(), "tracks[2].sin_phi_b[17]: |value| > 1");
+  ASSERT_EQ(details.details_size(), 1);
+  google::rpc::BadRequest bad_request;
+  ASSERT_TRUE(details.details(0).UnpackTo(&bad_request));
+  ASSERT_EQ(bad_request.field_violations_size(), 1);
+  EXPECT_EQ(bad_request.field_violations(0).field(), "tracks[2].sin_phi_b[17]");
+  EXPECT_EQ(bad_request.field_violations(0).description(), "|value| > 1");
+
+  // Other codes, and messages without a field, carry no details.
+  EXPECT_TRUE(ToGrpcStatus(api::InvalidArgument("invalid JSON: x")).error_details().empty());
+  EXPECT_TRUE(ToGrpcStatus({ErrorCode::kInternal, "a.b: c"}).error_details().empty());
+}
+
+TEST(ErrorMapping, HttpBodyIsCodeMessageDetails) {
+  google::rpc::Status parsed;
+  const std::string body =
+      ErrorBody(grpc::StatusCode::INVALID_ARGUMENT, "tracks[0].bogus: Cannot find field.");
+  ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(body, &parsed).ok()) << body;
+  EXPECT_EQ(parsed.code(), 3);
+  EXPECT_EQ(parsed.message(), "tracks[0].bogus: Cannot find field.");
+  ASSERT_EQ(parsed.details_size(), 1);
+  EXPECT_NE(body.find(R"("@type":"type.googleapis.com/google.rpc.BadRequest")"), std::string::npos)
+      << body;
+  EXPECT_NE(body.find(R"("field":"tracks[0].bogus")"), std::string::npos) << body;
+
+  // "details" is there even when empty, and the message is escaped.
+  const std::string plain = ErrorBody(grpc::StatusCode::NOT_FOUND, "no \"route\"");
+  EXPECT_EQ(plain, R"({"code":5,"message":"no \"route\"","details":[]})");
+}
+
+// --- HTTP router ---------------------------------------------------------------------------------
+
+TEST(HttpRouter, RouteMethodContentTypeAndBodyLimitGiveTheStatus) {
+  constexpr std::uint64_t kLimit = 1000;
+  struct Row {
+    std::string_view method, target, content_type;
+    std::optional<std::uint64_t> length;
+    int status;  // 0: routed
+    HttpRoute route;
+    std::string_view allow;
+  };
+  const Row rows[] = {
+      {"POST", "/v1/alignment:fit", "application/json", 10, 0, HttpRoute::kFit, ""},
+      {"POST", "/v1/scenarios:simulate", "application/json; charset=utf-8", 10, 0,
+       HttpRoute::kSimulate, ""},
+      {"POST", "/v1/alignment:fit", "Application/JSON", std::nullopt, 0, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit?x=1", "application/json", 10, 0, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit", "application/json", kLimit, 0, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit", "application/json", kLimit + 1, 413, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit", "text/plain", 10, 415, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit", "", 10, 415, HttpRoute::kFit, ""},
+      {"POST", "/v1/alignment:fit", "application/jsonx", 10, 415, HttpRoute::kFit, ""},
+      {"GET", "/v1/alignment:fit", "", std::nullopt, 405, HttpRoute::kFit, "POST"},
+      {"PUT", "/v1/scenarios:simulate", "application/json", 10, 405, HttpRoute::kSimulate, "POST"},
+      {"GET", "/healthz", "", std::nullopt, 0, HttpRoute::kHealthz, ""},
+      {"HEAD", "/readyz", "", std::nullopt, 0, HttpRoute::kReadyz, ""},
+      {"GET", "/metrics", "", std::nullopt, 0, HttpRoute::kMetrics, ""},
+      {"POST", "/metrics", "application/json", 10, 405, HttpRoute::kMetrics, "GET, HEAD"},
+      {"GET", "/", "", std::nullopt, 404, HttpRoute::kUnmatched, ""},
+      {"POST", "/v1/alignment:fit/", "application/json", 10, 404, HttpRoute::kUnmatched, ""},
+      {"GET", "/healthz/x", "", std::nullopt, 404, HttpRoute::kUnmatched, ""},
+  };
+  for (const Row& row : rows) {
+    SCOPED_TRACE(std::string(row.method) + " " + std::string(row.target) + " [" +
+                 std::string(row.content_type) + "]");
+    const RouteDecision d =
+        RouteRequest(row.method, row.target, row.content_type, row.length, kLimit);
+    EXPECT_EQ(d.route, row.route);
+    EXPECT_EQ(d.error ? d.error->http_status : 0, row.status);
+    EXPECT_EQ(d.allow, row.allow);
+  }
+}
+
+TEST(HttpRouter, TransportErrorsHaveTheirGrpcCodes) {
+  EXPECT_EQ(RouteRequest("GET", "/x", "", {}, 1).error->code, grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(RouteRequest("GET", "/v1/alignment:fit", "", {}, 1).error->code,
+            grpc::StatusCode::UNIMPLEMENTED);
+  EXPECT_EQ(RouteRequest("POST", "/v1/alignment:fit", "text/csv", {}, 1).error->code,
+            grpc::StatusCode::INVALID_ARGUMENT);
+  const HttpError too_large = BodyTooLarge(64);
+  EXPECT_EQ(too_large.http_status, 413);
+  EXPECT_EQ(too_large.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(too_large.message.find("64 bytes"), std::string::npos);
+  EXPECT_EQ(ShuttingDown().http_status, 503);
+  EXPECT_EQ(ShuttingDown().code, grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ServerBusy(2, 8).http_status, 429);
+  EXPECT_EQ(ServerBusy(2, 8).code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+}
+
+// --- handlers ------------------------------------------------------------------------------------
+
+TEST(Handlers, GrpcAndJsonFitGiveTheApiLayersAnswer) {
+  const v1::FitRequest request = VectorRequest("fit_noiseless.json");
+  auto direct = api::Fit(request);
+  ASSERT_TRUE(direct.ok()) << direct.error().message;
+
+  CallToken token;
+  CallReport report;
+  auto binary = GrpcFit(ToBytes(request), token, {}, &report);
+  ASSERT_TRUE(binary.ok()) << binary.error().message;
+  const auto from_grpc = FromBytes<v1::FitResponse>(*binary);
+  EXPECT_EQ(from_grpc.SerializeAsString(), direct->SerializeAsString());
+  EXPECT_EQ(report.stages, 3);
+  EXPECT_EQ(report.samples, direct->samples());
+  EXPECT_EQ(report.evaluations, direct->evaluations());
+  EXPECT_EQ(report.response_bytes, binary->Length());
+
+  auto json_request = api::PrintJson(request, api::JsonStyle::kCompact);
+  ASSERT_TRUE(json_request.ok());
+  CallReport json_report;
+  auto json = JsonFit(*json_request, token, {}, &json_report);
+  ASSERT_TRUE(json.ok()) << json.error().message;
+  auto from_json = api::ParseJsonAs<v1::FitResponse>(*json);
+  ASSERT_TRUE(from_json.ok()) << from_json.error().message;
+  // JSON prints doubles with 17 significant digits, so the round trip is exact.
+  EXPECT_EQ(from_json->bias().epsilon_rad(), direct->bias().epsilon_rad());
+  EXPECT_EQ(from_json->bias().tau_rad(), direct->bias().tau_rad());
+  EXPECT_EQ(from_json->bias().beta_a_rad(), direct->bias().beta_a_rad());
+  EXPECT_EQ(json_report.request_bytes, json_request->size());
+}
+
+TEST(Handlers, BadInputIsInvalidArgumentNamingTheField) {
+  v1::FitRequest request = VectorRequest("fit_noiseless.json");
+  request.mutable_tracks(2)->set_sin_phi_b(17, 1.5);
+  CallToken token;
+  CallReport report;
+  auto binary = GrpcFit(ToBytes(request), token, {}, &report);
+  ASSERT_FALSE(binary.ok());
+  EXPECT_EQ(binary.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(binary.error().message.rfind("tracks[2].sin_phi_b[17]: ", 0), 0u)
+      << binary.error().message;
+  EXPECT_EQ(report.stages, 2);  // decoded, refused by the API layer, not encoded
+
+  auto unknown = JsonFit(R"({"tracks": [{"rangeM": [1], "bogus": 2}]})", token, {}, &report);
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_EQ(unknown.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(unknown.error().message.find("bogus"), std::string::npos) << unknown.error().message;
+  EXPECT_EQ(report.stages, 1);
+
+  grpc::Slice garbage("\xff\xff\xff\xff", 4);
+  auto undecodable = GrpcFit(grpc::ByteBuffer(&garbage, 1), token, {}, &report);
+  ASSERT_FALSE(undecodable.ok());
+  EXPECT_EQ(undecodable.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_NE(undecodable.error().message.find("radalign.v1.FitRequest"), std::string::npos);
+}
+
+TEST(Handlers, RequestOverALimitIsResourceExhausted) {
+  const v1::FitRequest request = VectorRequest("fit_noiseless.json");
+  ComputeOptions options;
+  options.limits.max_fit_samples = 10;
+  CallToken token;
+  CallReport report;
+  auto out = GrpcFit(ToBytes(request), token, options, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_EQ(ToHttpError(out.error()).http_status, 429);
+}
+
+TEST(Handlers, CancelledOrExpiredTokenStopsTheCall) {
+  const v1::FitRequest request = VectorRequest("fit_noiseless.json");
+  CallReport report;
+  CallToken cancelled;
+  cancelled.Cancel();
+  auto out = GrpcFit(ToBytes(request), cancelled, {}, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kCancelled);
+
+  CallToken expired(Clock::now() - std::chrono::seconds(1));
+  out = GrpcFit(ToBytes(request), expired, {}, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(ToHttpError(out.error()).http_status, 504);
+}
+
+// 100,000 runs would take minutes; the deadline must stop the Monte Carlo after the run it is in.
+TEST(Handlers, DeadlineStopsALongMonteCarlo) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);
+  request.set_random_targets(4);
+  CallToken token(Clock::now() + std::chrono::milliseconds(100));
+  CallReport report;
+  auto out = ComputeSimulate(request, token, {}, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded) << out.error().message;
+  EXPECT_TRUE(token.cancelled());
+}
+
+TEST(Handlers, CancelFromAnotherThreadStopsAMonteCarlo) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);
+  request.set_random_targets(4);
+  CallToken token;
+  std::thread canceller([&token] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    token.Cancel();
+  });
+  CallReport report;
+  auto out = ComputeSimulate(request, token, {}, &report);
+  canceller.join();
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kCancelled) << out.error().message;
+}
+
+// --- in flight, worker pool ----------------------------------------------------------------------
+
+TEST(InFlight, CountsTokensUntilReleasedAndCancelsAll) {
+  InFlight in_flight;
+  auto a = in_flight.Begin();
+  auto b = in_flight.Begin();
+  EXPECT_EQ(in_flight.count(), 2u);
+  EXPECT_FALSE(in_flight.WaitIdle(Clock::now() + std::chrono::milliseconds(1)));
+  in_flight.CancelAll();
+  EXPECT_TRUE(a->cancelled());
+  EXPECT_TRUE(b->cancelled());
+  a.reset();
+  b.reset();
+  EXPECT_EQ(in_flight.count(), 0u);
+  EXPECT_TRUE(in_flight.WaitIdle(Clock::now()));
+}
+
+TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
+  WorkerPool pool(1, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  std::atomic<int> ran{0};
+  ASSERT_TRUE(pool.TrySubmit([&] {
+    started.set_value();
+    released.wait();
+    ++ran;
+  }));
+  started.get_future().wait();  // the worker is busy; the queue is empty
+  EXPECT_TRUE(pool.TrySubmit([&] { ++ran; }));
+  EXPECT_EQ(pool.queued(), 1u);
+  EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }));  // full
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_EQ(ran.load(), 2);
+  EXPECT_FALSE(pool.TrySubmit([] {}));  // after shutdown
+}
+
+// --- settings ------------------------------------------------------------------------------------
+
+api::Result<ParsedCommandLine> Parse(std::vector<std::string> args,
+                                     std::map<std::string, std::string> env = {}) {
+  return ParseCommandLine(args, [&env](const std::string& name) -> std::optional<std::string> {
+    const auto it = env.find(name);
+    if (it == env.end()) return std::nullopt;
+    return it->second;
+  });
+}
+
+TEST(Options, DefaultsEnvironmentAndFlags) {
+  auto parsed = Parse({});
+  ASSERT_TRUE(parsed.ok());
+  EXPECT_EQ(parsed->options.grpc_listen, "127.0.0.1:50051");
+  EXPECT_EQ(parsed->options.http_listen, "127.0.0.1:8080");
+  EXPECT_EQ(parsed->options.max_message_bytes, 64u << 20);
+
+  parsed = Parse({"--http-listen=127.0.0.1:0", "--workers", "3"},
+                 {{"RADALIGN_HTTP_LISTEN", "127.0.0.1:9"},
+                  {"RADALIGN_GRPC_LISTEN", "[::1]:0"},
+                  {"RADALIGN_DRAIN_TIMEOUT_S", "2.5"},
+                  {"RADALIGN_LOG_REQUESTS", "false"}});
+  ASSERT_TRUE(parsed.ok()) << parsed.error().message;
+  EXPECT_EQ(parsed->options.http_listen, "127.0.0.1:0");  // the flag wins
+  EXPECT_EQ(parsed->options.grpc_listen, "[::1]:0");
+  EXPECT_EQ(parsed->options.workers, 3);
+  EXPECT_EQ(parsed->options.drain_timeout_s, 2.5);
+  EXPECT_FALSE(parsed->options.log_requests);
+
+  EXPECT_EQ(Parse({"--help"})->action, ParsedCommandLine::Action::kHelp);
+}
+
+TEST(Options, BadValuesNameTheFlagOrVariable) {
+  const std::pair<std::vector<std::string>, std::string> cases[] = {
+      {{"--workers", "-1"}, "--workers: "},
+      {{"--workers"}, "--workers: missing value"},
+      {{"--grpc-listen", "localhost"}, "--grpc-listen: "},
+      {{"--http-listen", "127.0.0.1:70000"}, "--http-listen: "},
+      {{"--max-message-bytes", "12"}, "--max-message-bytes: "},
+      {{"--drain-timeout-s", "nan"}, "--drain-timeout-s: "},
+      {{"--log-requests", "yes"}, "--log-requests: "},
+      {{"--bogus"}, "--bogus: unknown option"},
+  };
+  for (const auto& [args, prefix] : cases) {
+    auto parsed = Parse(args);
+    ASSERT_FALSE(parsed.ok()) << prefix;
+    EXPECT_EQ(parsed.error().message.rfind(prefix, 0), 0u) << parsed.error().message;
+  }
+  auto env = Parse({}, {{"RADALIGN_MAX_QUEUED", "0"}});
+  ASSERT_FALSE(env.ok());
+  EXPECT_EQ(env.error().message.rfind("RADALIGN_MAX_QUEUED: ", 0), 0u) << env.error().message;
+}
+
+TEST(Options, HelpListsEveryFlagAndVariable) {
+  const std::string usage = Usage();
+  for (const char* name :
+       {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "--http-listen", "RADALIGN_HTTP_LISTEN",
+        "--workers", "--max-queued", "--max-message-bytes", "--drain-timeout-s",
+        "--header-timeout-s", "--read-timeout-s", "--http-threads", "--simulate-threads",
+        "--log-requests", "RADALIGN_LOG_REQUESTS"}) {
+    EXPECT_NE(usage.find(name), std::string::npos) << name;
+  }
+}
+
+TEST(Options, HostPort) {
+  auto split = SplitHostPort("[::1]:50051", "x");
+  ASSERT_TRUE(split.ok());
+  EXPECT_EQ(split->host, "::1");
+  EXPECT_EQ(split->port, "50051");
+  EXPECT_EQ(JoinHostPort("::1", 7), "[::1]:7");
+  EXPECT_EQ(JoinHostPort("127.0.0.1", 7), "127.0.0.1:7");
+  EXPECT_FALSE(SplitHostPort("::1:5", "x").ok());
+  EXPECT_FALSE(SplitHostPort(":5", "x").ok());
+}
+
+// --- metrics -------------------------------------------------------------------------------------
+
+TEST(Metrics, LabelSetsExistAtStartAndCountWhatHappened) {
+  Metrics metrics;
+  std::string text = metrics.Serialize();
+  // go-grpc-prometheus's families, every code resolved before the first call.
+  EXPECT_NE(
+      text.find(
+          R"(grpc_server_handled_total{grpc_code="DeadlineExceeded",grpc_method="Simulate",grpc_service="radalign.v1.AlignmentService",grpc_type="unary"} 0)"),
+      std::string::npos);
+  EXPECT_NE(
+      text.find(R"(http_requests_total{code="200",method="POST",route="/v1/alignment:fit"} 0)"),
+      std::string::npos);
+  EXPECT_NE(text.find(R"(radalign_request_stage_seconds_count{stage="decode",transport="http"} 0)"),
+            std::string::npos);
+
+  metrics.GrpcStarted(GrpcMethod::kFit);
+  metrics.GrpcHandled(GrpcMethod::kFit, grpc::StatusCode::INVALID_ARGUMENT, 0.002, false);
+  metrics.HttpHandled(HttpMethod::kPut, HttpRoute::kHealthz, 405, 0.001);  // not foreseen
+  CallReport report;
+  report.stages = 3;
+  report.samples = 1200;
+  report.evaluations = 150;
+  metrics.Record(Transport::kGrpc, GrpcMethod::kFit, report, true);
+  text = metrics.Serialize();
+  EXPECT_NE(
+      text.find(
+          R"(grpc_server_started_total{grpc_method="Fit",grpc_service="radalign.v1.AlignmentService",grpc_type="unary"} 1)"),
+      std::string::npos);
+  EXPECT_NE(
+      text.find(
+          R"(grpc_server_handled_total{grpc_code="InvalidArgument",grpc_method="Fit",grpc_service="radalign.v1.AlignmentService",grpc_type="unary"} 1)"),
+      std::string::npos);
+  EXPECT_NE(text.find(R"(http_requests_total{code="405",method="PUT",route="/healthz"} 1)"),
+            std::string::npos);
+  EXPECT_NE(text.find("radalign_fit_samples_sum 1200"), std::string::npos);
+  EXPECT_NE(text.find("radalign_fit_evaluations_sum 150"), std::string::npos);
+  EXPECT_NE(text.find(R"(radalign_request_stage_seconds_count{stage="encode",transport="grpc"} 1)"),
+            std::string::npos);
+}
+
+}  // namespace
+}  // namespace radalign::service
