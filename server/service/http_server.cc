@@ -33,6 +33,7 @@ constexpr std::uint32_t kHeaderLimitBytes = 16 * 1024;
 constexpr std::string_view kJson = "application/json";
 constexpr std::string_view kPrometheusText = "text/plain; version=0.0.4";
 constexpr std::chrono::seconds kLingerTime{2};
+constexpr int kClientClosedRequest = 499;  // nginx's status for the log and the metrics
 
 std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
 
@@ -243,6 +244,8 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
         self->context().metrics.in_flight(Transport::kHttp).Decrement();
         self->exchange_.report = report;
         self->exchange_.computed = true;
+        self->StopWatching();
+        if (self->client_gone_) return self->Abandon(*done);
         if (!done->ok()) return self->RespondError(ToHttpError(done->error()));
         self->Respond(200, kJson, std::move(done->value()));
       });
@@ -250,8 +253,54 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (!queued) {
       token_.reset();
       context().metrics.in_flight(Transport::kHttp).Decrement();
-      RespondError(ServerBusy(context().pool.threads(), context().pool.max_queued()));
+      return RespondError(ServerBusy(context().pool.threads(), context().pool.max_queued()));
     }
+    WatchForHangUp();
+  }
+
+  // Nothing reads the socket while the request computes, so wait for it to become readable: a
+  // peer that closed the connection (EOF) has given up on the answer, and the call is cancelled,
+  // as a gRPC client's cancel is. Bytes of a pipelined next request end the watch and stay in the
+  // socket for the next parse.
+  void WatchForHangUp() {
+    watching_ = true;
+    stream_.socket().async_wait(
+        tcp::socket::wait_read,
+        beast::bind_front_handler(&Session::OnReadable, shared_from_this()));
+  }
+
+  void OnReadable(beast::error_code ec) {
+    if (!watching_ || ec) return;  // the answer came first (cancelled wait)
+    char byte = 0;
+    beast::error_code peek_ec;
+    auto& socket = stream_.socket();
+    socket.non_blocking(true, peek_ec);
+    const std::size_t n = socket.receive(net::buffer(&byte, 1), tcp::socket::message_peek, peek_ec);
+    beast::error_code restore_ec;
+    socket.non_blocking(false, restore_ec);
+    if (peek_ec == net::error::would_block) return WatchForHangUp();  // spurious wake-up
+    watching_ = false;
+    if (n == 0 || peek_ec) {
+      client_gone_ = true;
+      if (token_) token_->Cancel();
+    }
+  }
+
+  void StopWatching() {
+    if (!watching_) return;
+    watching_ = false;
+    beast::error_code ec;
+    stream_.socket().cancel(ec);
+  }
+
+  // The client closed the connection before its answer: log it as nginx does (499) and close.
+  void Abandon(const api::Result<std::string>& result) {
+    exchange_.status = kClientClosedRequest;
+    exchange_.code = result.ok() ? grpc::StatusCode::CANCELLED : GrpcCode(result.error().code);
+    exchange_.error = "client closed the connection before the answer";
+    Log();
+    token_.reset();
+    Close();
   }
 
   void RespondError(const HttpError& error) {
@@ -357,8 +406,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   Exchange exchange_;
   std::string allow_;
   bool keep_alive_ = true;
-  bool linger_ = false;  // the request's body is (partly) unread
-  bool idle_ = false;    // waiting for a request header
+  bool linger_ = false;       // the request's body is (partly) unread
+  bool watching_ = false;     // WatchForHangUp's wait is pending
+  bool client_gone_ = false;  // the peer closed the connection while its request computed
+  bool idle_ = false;         // waiting for a request header
   std::vector<char> discard_;
   std::uint64_t lingered_bytes_ = 0;
 };
