@@ -1,5 +1,5 @@
 # The transport-neutral API layer: validate -> convert -> core -> convert. The gRPC and HTTP adapters
-# (next issue) and the CLI's --local transport sit on top of it.
+# (radalign_service below) and the CLI's --local transport sit on top of it.
 add_library(radalign_api
   api/alignment_api.cc
   api/error.cc

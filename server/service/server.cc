@@ -10,6 +10,12 @@
 #include "service/http_server.h"
 
 namespace radalign::service {
+namespace {
+
+// After the drain time, how long the cancelled requests get to answer.
+constexpr std::chrono::seconds kCancelGrace{5};
+
+}  // namespace
 
 Server::Server(const ServerOptions& options)
     : options_(options),
@@ -90,7 +96,9 @@ void Server::Shutdown(std::chrono::duration<double> drain) {
 
   if (!in_flight_.WaitIdle(until)) {
     in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
-    in_flight_.WaitIdle(Clock::time_point::max());
+    // Bounded, so that a client slow to read its answer cannot hold the exit; what still runs on
+    // the pool is joined below, and stopping the HTTP server closes its connections.
+    in_flight_.WaitIdle(Clock::now() + kCancelGrace);
   }
   if (grpc_stop.joinable()) grpc_stop.join();
   pool_.Shutdown();
