@@ -188,7 +188,8 @@ class CliTest(unittest.TestCase):
             silent.bind(("127.0.0.1", 0))
             silent.listen(8)
             port = silent.getsockname()[1]
-            for transport in (["--grpc", f"127.0.0.1:{port}"], ["--http", f"http://127.0.0.1:{port}"]):
+            for transport in (["--grpc", f"127.0.0.1:{port}"],
+                              ["--http", f"http://127.0.0.1:{port}"]):
                 with self.subTest(transport=transport[0]):
                     result = subprocess.run([BINARY, "fit", *transport, "--deadline-s", "0.3",
                                              request], capture_output=True, text=True,
@@ -252,8 +253,8 @@ class CliTest(unittest.TestCase):
 
     def test_simulate_table_and_csv_together(self):
         out_dir = os.path.join(self.tmp.name, "csv")
-        result = run("simulate", "--local", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
-                     "--format", "table")
+        result = run("simulate", "--local", "--paper", "--runs", "3", "--threads", "1",
+                     "--csv", out_dir, "--format", "table")
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertIn("True misalignment", result.stdout)
         self.assertIn("-415.685", result.stdout)

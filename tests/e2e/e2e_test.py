@@ -40,6 +40,8 @@ NOISY_TOL_ARCSEC = 1e-2
 RMS_REL_TOL = 1e-6
 RMS_ABS_TOL_M = 1e-3
 GRPC_PROTO_DIR = "/usr/share/grpc-proto"  # Debian grpc-proto: health and reflection definitions
+# Debian golang-github-gogo-googleapis-dev: google.rpc.Status and BadRequest (error details).
+GOOGLEAPIS_DIR = "/usr/share/gocode/src/github.com/gogo/googleapis"
 SERVICE = "radalign.v1.AlignmentService"
 START_TIMEOUT_S = 30  # to the "listening on" lines
 CALL_TIMEOUT_S = 60  # any one gRPC call or HTTP exchange
@@ -59,10 +61,13 @@ def go_code(name):
 
 
 def generate_stubs(out_dir):
-    """protoc + grpc_python_plugin for radalign.v1 and the standard health and reflection."""
+    """protoc + grpc_python_plugin for radalign.v1, the standard health and reflection, and the
+    google.rpc error details."""
     protos = ["radalign/v1/alignment.proto", "grpc/health/v1/health.proto",
-              "grpc/reflection/v1alpha/reflection.proto"]
-    subprocess.run(["protoc", f"-I{ARGS.proto}", f"-I{GRPC_PROTO_DIR}", f"--python_out={out_dir}",
+              "grpc/reflection/v1alpha/reflection.proto", "google/rpc/status.proto",
+              "google/rpc/error_details.proto"]
+    subprocess.run(["protoc", f"-I{ARGS.proto}", f"-I{GRPC_PROTO_DIR}", f"-I{GOOGLEAPIS_DIR}",
+                    f"--python_out={out_dir}",
                     f"--grpc_python_out={out_dir}",
                     "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin", *protos],
                    check=True, timeout=60)
@@ -73,7 +78,9 @@ def generate_stubs(out_dir):
     from radalign.v1 import alignment_pb2, alignment_pb2_grpc  # noqa: E402
     from grpc.health.v1 import health_pb2, health_pb2_grpc  # noqa: E402
     from grpc.reflection.v1alpha import reflection_pb2, reflection_pb2_grpc  # noqa: E402
+    from google.rpc import error_details_pb2, status_pb2  # noqa: E402 (namespace package)
     return argparse.Namespace(alignment=alignment_pb2, alignment_grpc=alignment_pb2_grpc,
+                              rpc_status=status_pb2, rpc_details=error_details_pb2,
                               health=health_pb2, health_grpc=health_pb2_grpc,
                               reflection=reflection_pb2, reflection_grpc=reflection_pb2_grpc)
 
@@ -101,17 +108,19 @@ class Server:
 
     LISTEN = re.compile(r"^(grpc|http) listening on (\S+):(\d+)\s*$")
 
-    def __init__(self, *extra_args):
+    def __init__(self, *extra_args, env=None):
+        """Listens on free ports given by flags, or by `env` (RADALIGN_*_LISTEN) when given."""
         self.log_dir = tempfile.TemporaryDirectory(prefix="radalign_e2e_server_")
         self.stderr_path = os.path.join(self.log_dir.name, "stderr")
         self.stdout_lines = []
         self.ports = {}
         ready = threading.Event()
         with open(self.stderr_path, "wb") as stderr:
+            listen = [] if env else ["--grpc-listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0"]
             self.proc = subprocess.Popen(
-                [ARGS.server, "--grpc-listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0",
-                 *extra_args], stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=stderr,
-                text=True, bufsize=1)
+                [ARGS.server, *listen, *extra_args], stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE, stderr=stderr, text=True, bufsize=1,
+                env=None if env is None else dict(os.environ, **env))
 
         def drain():  # always read stdout, so that request logs can never fill the pipe
             for line in self.proc.stdout:
@@ -140,12 +149,15 @@ class Server:
         self.alignment = PB.alignment_grpc.AlignmentServiceStub(self.channel)
         self.health = PB.health_grpc.HealthStub(self.channel)
 
-    def output(self):
+    def stderr(self):
         try:
             with open(self.stderr_path, encoding="utf-8", errors="replace") as f:
-                stderr = f.read()
+                return f.read()
         except OSError:
-            stderr = ""
+            return ""
+
+    def output(self):
+        stderr = self.stderr()
         return "stdout:\n" + "".join(self.stdout_lines)[-4000:] + "\nstderr:\n" + stderr[-4000:]
 
     def terminate(self, timeout_s=EXIT_TIMEOUT_S):
@@ -362,6 +374,33 @@ class OperationsTest(ServerTestCase):
             with self.subTest(route=route):
                 self.assertEqual(curl(self.server.http_url + route).status, 200)
 
+    def test_http_keeps_the_connection_alive(self):
+        url = self.server.http_url + "/healthz"
+        result = subprocess.run(["curl", "-sS", "--max-time", "30", "-o", "/dev/null", "-o",
+                                 "/dev/null", "-w", "%{http_code} %{num_connects}\\n", url, url],
+                                capture_output=True, text=True, timeout=40, check=False)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertEqual(result.stdout.split("\n")[:2], ["200 1", "200 0"])  # one connection
+
+    def test_one_log_line_per_request(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        before = self.server.stderr().count("\n")
+        self.grpc_fit(request)
+        self.assertEqual(self.http_post("/v1/alignment:fit", request).status, 200)
+        deadline = time.monotonic() + 10
+        while True:
+            lines = self.server.stderr().splitlines()[before:]
+            if len(lines) >= 2 or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        fits = [dict(re.findall(r'(\w+)=("(?:[^"\\]|\\.)*"|\S*)', line)) for line in lines]
+        self.assertEqual(len(fits), 2, lines)
+        for fields, transport in zip(fits, ("grpc", "http")):
+            self.assertEqual(fields.get("transport"), transport, fields)
+            self.assertEqual(fields.get("samples"), "1200", fields)
+            self.assertEqual(fields.get("code"), "OK", fields)
+            self.assertGreater(float(fields.get("duration_ms", "-1")), 0, fields)
+
     def reflect(self, **request_fields):
         stub = PB.reflection_grpc.ServerReflectionStub(self.server.channel)
         request = PB.reflection.ServerReflectionRequest(**request_fields)
@@ -421,6 +460,27 @@ class ErrorTest(ServerTestCase):
                 reply = self.http_post("/v1/alignment:fit", request)
                 http_message = self.assert_http_error(reply, 400, "INVALID_ARGUMENT", *fragments)
                 self.assertEqual(http_message, grpc_message)  # one error, mapped per transport
+
+    def test_field_violations_in_the_details_of_both_transports(self):
+        name, request, (field,) = bad_fit_requests()[0]
+        with self.assertRaises(grpc.RpcError) as raised:
+            self.grpc_fit(request)
+        trailers = dict(raised.exception.trailing_metadata() or ())
+        self.assertIn("grpc-status-details-bin", trailers, name)
+        status = PB.rpc_status.Status.FromString(trailers["grpc-status-details-bin"])
+        self.assertEqual(status.code, GRPC_CODE["INVALID_ARGUMENT"])
+        self.assertEqual(status.message, raised.exception.details())
+        self.assertEqual(len(status.details), 1)
+        bad_request = PB.rpc_details.BadRequest()
+        self.assertTrue(status.details[0].Unpack(bad_request), status.details[0].type_url)
+        self.assertEqual([v.field for v in bad_request.field_violations], [field])
+        self.assertEqual(bad_request.field_violations[0].description, "|value| > 1")
+
+        body = self.http_post("/v1/alignment:fit", request).json()
+        self.assertEqual(len(body["details"]), 1)
+        detail = dict(body["details"][0])
+        self.assertEqual(detail.pop("@type"), "type.googleapis.com/google.rpc.BadRequest")
+        self.assertEqual(detail, json_format.MessageToDict(bad_request))
 
     def test_over_a_request_limit_is_resource_exhausted(self):
         request_json = paper_simulate_request(runs=1)
@@ -508,7 +568,8 @@ class MetricsTest(ServerTestCase):
         self.assertEqual(delta("http_request_duration_seconds_count", **route), 2)
         # Label sets are resolved at start-up: a method not yet called is already there at 0.
         names = {(n, l.get("grpc_method"), l.get("grpc_code")) for n, l, _ in after}
-        self.assertIn(("grpc_server_handled_total", "Simulate", go_code("DEADLINE_EXCEEDED")), names)
+        self.assertIn(("grpc_server_handled_total", "Simulate", go_code("DEADLINE_EXCEEDED")),
+                      names)
 
     def test_prometheus_scrapes_the_service(self):
         self.grpc_fit(load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"])
@@ -516,8 +577,8 @@ class MetricsTest(ServerTestCase):
             config = os.path.join(tmp, "prometheus.yml")
             with open(config, "w", encoding="utf-8") as f:
                 f.write("global:\n  scrape_interval: 1s\n  scrape_timeout: 1s\n"
-                        "scrape_configs:\n  - job_name: radalign\n"
-                        f"    static_configs:\n      - targets: ['127.0.0.1:{self.server.http_port}']\n")
+                        "scrape_configs:\n  - job_name: radalign\n    static_configs:\n"
+                        f"      - targets: ['127.0.0.1:{self.server.http_port}']\n")
             port = free_port()
             with open(os.path.join(tmp, "log"), "wb") as log:
                 prometheus = subprocess.Popen(
@@ -685,6 +746,25 @@ def wait_for_started(server, before, method, count):
         if time.monotonic() > deadline:
             raise AssertionError(f"{method} did not start within {CALL_TIMEOUT_S} s")
         time.sleep(0.05)
+
+
+class StartupTest(unittest.TestCase):
+    def test_environment_sets_the_listen_addresses(self):
+        server = Server(env={"RADALIGN_GRPC_LISTEN": "127.0.0.1:0",
+                             "RADALIGN_HTTP_LISTEN": "127.0.0.1:0"})
+        self.addCleanup(server.close)
+        self.assertEqual(curl(server.http_url + "/healthz").status, 200)
+        response = server.health.Check(PB.health.HealthCheckRequest(), timeout=CALL_TIMEOUT_S)
+        self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def test_help_lists_every_setting(self):
+        result = subprocess.run([ARGS.server, "--help"], capture_output=True, text=True,
+                                timeout=30, check=False)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        for name in ("--grpc-listen", "--http-listen", "RADALIGN_GRPC_LISTEN",
+                     "RADALIGN_HTTP_LISTEN", "127.0.0.1:50051", "127.0.0.1:8080"):
+            self.assertIn(name, result.stdout)
 
 
 class ShutdownTest(unittest.TestCase):
