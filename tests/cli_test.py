@@ -161,8 +161,9 @@ class CliTest(unittest.TestCase):
         address = f"127.0.0.1:{closed_port()}"
         env = dict(os.environ, RADALIGN_ADDRESS=address)
         self.assert_failure(run("fit", request, env=env), f"--grpc {address}", "UNAVAILABLE")
-        self.assert_failure(run("simulate", "--paper", "--runs", "2", env=env),
-                            f"--grpc {address}", "UNAVAILABLE")
+        simulate = self.write("simulate.json",
+                              run("simulate", "--paper", "--runs", "2", "--print-request").stdout)
+        self.assert_failure(run("simulate", simulate, env=env), f"--grpc {address}", "UNAVAILABLE")
         self.assert_failure(run("health", env=env), f"--grpc {address}", "UNAVAILABLE")
         # Without RADALIGN_ADDRESS the documented default address.
         env.pop("RADALIGN_ADDRESS")
@@ -187,7 +188,8 @@ class CliTest(unittest.TestCase):
             silent.bind(("127.0.0.1", 0))
             silent.listen(8)
             port = silent.getsockname()[1]
-            for transport in (["--grpc", f"127.0.0.1:{port}"], ["--http", f"http://127.0.0.1:{port}"]):
+            for transport in (["--grpc", f"127.0.0.1:{port}"],
+                              ["--http", f"http://127.0.0.1:{port}"]):
                 with self.subTest(transport=transport[0]):
                     result = subprocess.run([BINARY, "fit", *transport, "--deadline-s", "0.3",
                                              request], capture_output=True, text=True,
@@ -251,8 +253,8 @@ class CliTest(unittest.TestCase):
 
     def test_simulate_table_and_csv_together(self):
         out_dir = os.path.join(self.tmp.name, "csv")
-        result = run("simulate", "--local", "--paper", "--runs", "3", "--threads", "1", "--csv", out_dir,
-                     "--format", "table")
+        result = run("simulate", "--local", "--paper", "--runs", "3", "--threads", "1",
+                     "--csv", out_dir, "--format", "table")
         self.assertEqual(result.returncode, 0, result.stderr)
         self.assertIn("True misalignment", result.stdout)
         self.assertIn("-415.685", result.stdout)
