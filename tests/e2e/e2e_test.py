@@ -703,12 +703,21 @@ class CliTest(ServerTestCase):
                 self.assertNotIn("NOT_SERVING", result.stdout)
 
     def test_ctrl_c_cancels_a_remote_simulate(self):
-        before = parse_metrics(curl(self.server.http_url + "/metrics").body)
-        proc = subprocess.Popen([ARGS.cli, "simulate", "--grpc", self.server.grpc_address,
-                                 "--paper", "--runs", "20000", "--format", "json"],
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            long_run = os.path.join(tmp, "simulate.json")
+            with open(long_run, "w", encoding="utf-8") as f:  # minutes of Monte Carlo
+                json.dump(paper_simulate_request(runs=20_000, include_tracks=False), f)
+            for transport in self.transports()[1:]:
+                with self.subTest(transport=transport[0]):
+                    self.interrupt_simulate(transport, long_run)
+
+    def interrupt_simulate(self, transport, request_path):
+        server = self.server
+        before = parse_metrics(curl(server.http_url + "/metrics").body)
+        proc = subprocess.Popen([ARGS.cli, "simulate", *transport, request_path],
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         try:
-            self.wait_for_simulate_started(before)
+            wait_for_in_flight(server, **{transport[0][2:]: 1})
             proc.send_signal(signal.SIGINT)
             stdout, stderr = proc.communicate(timeout=CALL_TIMEOUT_S)
         finally:
@@ -718,33 +727,26 @@ class CliTest(ServerTestCase):
         self.assertEqual(proc.returncode, 130, stderr)
         self.assertIn("interrupted", stderr)
         self.assertEqual(stdout, "")
-        # The server saw the cancellation (and stopped its Monte Carlo: the next test's calls
-        # would otherwise queue behind 20,000 runs).
-        simulate = {"grpc_method": "Simulate", "grpc_code": go_code("CANCELLED")}
-        deadline = time.monotonic() + CALL_TIMEOUT_S
-        while True:
-            after = parse_metrics(curl(self.server.http_url + "/metrics").body)
-            if metric_value(after, "grpc_server_handled_total", **simulate) > \
-                    metric_value(before, "grpc_server_handled_total", **simulate):
-                break
-            self.assertLess(time.monotonic(), deadline, "no CANCELLED Simulate in the metrics")
-            time.sleep(0.2)
-
-    def wait_for_simulate_started(self, before):
-        wait_for_started(self.server, before, "Simulate", 1)
+        # The server stops the Monte Carlo (else the other tests would queue behind 20,000 runs):
+        # nothing stays in flight.
+        wait_for_in_flight(server, grpc=0, http=0)
+        if transport[0] == "--grpc":
+            after = parse_metrics(curl(server.http_url + "/metrics").body)
+            simulate = {"grpc_method": "Simulate", "grpc_code": go_code("CANCELLED")}
+            self.assertEqual(metric_value(after, "grpc_server_handled_total", **simulate) -
+                             metric_value(before, "grpc_server_handled_total", **simulate), 1)
 
 
-def wait_for_started(server, before, method, count):
-    """Until grpc_server_started_total for `method` has grown by `count` since `before`."""
+def wait_for_in_flight(server, **want):
+    """Until radalign_requests_in_flight{transport=T} equals want[T] for each T given."""
     deadline = time.monotonic() + CALL_TIMEOUT_S
-    labels = {"grpc_method": method}
     while True:
-        now = parse_metrics(curl(server.http_url + "/metrics").body)
-        if metric_value(now, "grpc_server_started_total", **labels) - \
-                metric_value(before, "grpc_server_started_total", **labels) >= count:
+        samples = parse_metrics(curl(server.http_url + "/metrics").body)
+        now = {t: metric_value(samples, "radalign_requests_in_flight", transport=t) for t in want}
+        if now == want:
             return
         if time.monotonic() > deadline:
-            raise AssertionError(f"{method} did not start within {CALL_TIMEOUT_S} s")
+            raise AssertionError(f"requests in flight {now}, not {want}, after {CALL_TIMEOUT_S} s")
         time.sleep(0.05)
 
 
@@ -781,13 +783,11 @@ class ShutdownTest(unittest.TestCase):
         # within the drain deadline.
         request_json = paper_simulate_request(runs=200, include_tracks=False)
         request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
-        before = parse_metrics(curl(server.http_url + "/metrics").body)
         over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
         over_http = queue.Queue()
         threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
                          daemon=True).start()
-        wait_for_started(server, before, "Simulate", 1)
-        self.wait_for_http_in_flight()
+        wait_for_in_flight(server, grpc=1, http=1)
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
@@ -813,13 +813,11 @@ class ShutdownTest(unittest.TestCase):
         # Minutes of Monte Carlo: the server exits in time only if the drain deadline cancels it.
         request_json = paper_simulate_request(runs=100_000, include_tracks=False)
         request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
-        before = parse_metrics(curl(server.http_url + "/metrics").body)
         over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
         over_http = queue.Queue()
         threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
                          daemon=True).start()
-        wait_for_started(server, before, "Simulate", 1)
-        self.wait_for_http_in_flight()
+        wait_for_in_flight(server, grpc=1, http=1)
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
@@ -863,20 +861,6 @@ class ShutdownTest(unittest.TestCase):
                         json.dumps(request_json))
         except AssertionError as error:
             return error
-
-    def wait_for_http_in_flight(self):
-        """Until the server counts both Simulate calls in flight, one per transport."""
-        deadline = time.monotonic() + CALL_TIMEOUT_S
-        while True:
-            samples = parse_metrics(curl(self.server.http_url + "/metrics").body)
-            in_flight = {t: metric_value(samples, "radalign_requests_in_flight", transport=t)
-                         for t in ("grpc", "http")}
-            if in_flight["grpc"] >= 1 and in_flight["http"] >= 1:
-                return
-            if time.monotonic() > deadline:
-                raise AssertionError(f"not both requests in flight within {CALL_TIMEOUT_S} s: "
-                                     f"{in_flight}")
-            time.sleep(0.05)
 
 
 def setUpModule():  # noqa: N802 (unittest's name)
