@@ -791,6 +791,11 @@ class ShutdownTest(unittest.TestCase):
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
+        # `radalign health` says so too (exit 1: not serving, or no longer reachable).
+        for transport in (["--grpc", server.grpc_address], ["--http", server.http_url]):
+            result = subprocess.run([ARGS.cli, "health", *transport, "--deadline-s", "5"],
+                                    capture_output=True, text=True, timeout=30, check=False)
+            self.assertEqual(result.returncode, 1, transport[0] + ": " + result.stdout)
 
         # Both calls in flight complete, in full.
         response = over_grpc.result(timeout=CALL_TIMEOUT_S)
