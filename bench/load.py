@@ -7,14 +7,16 @@ Starts radalign-server and bench/peer_service.py on free loopback ports, checks 
 same bias for fit_noisy_raw.json (and gRPC the same as HTTP), then, in each repeat, loads:
   gRPC unary Fit   h2load -c C -m 1 -d fit_*.grpc (content-type application/grpc, te trailers)
   HTTP JSON Fit    wrk -c C --latency -s bench/wrk_post.lua (POST /v1/alignment:fit)
-  the peer         wrk -c 8, the same script and route
+  the peer         h2load --h1 -c 8 -n N -d fit_*.json (POST /v1/alignment:fit)
 for both requests of bench/make_requests.py (1,200 and 100,000 samples) at concurrency C = 1, 8,
-64, for a bounded time each. /metrics is scraped before, during and after each run: the server's
-own count of fits over the middle of the run gives a throughput free of the start and end of the
-run, and radalign_request_stage_seconds gives the decode / compute / encode split. CPU seconds of
-the server and of the load generator come from /proc. Prints Markdown tables of the medians over
-the repeats, and the ratios to the peer measured in the same repeat; writes every raw figure to
-DIR/results.json.
+64, for a bounded time each; and the peer, h2load --h1 -c 8 -n N (a fixed count). Each run waits
+until the server has nothing in flight. /metrics is scraped before, during and after each run:
+the server's own count of fits between two scrapes inside the run gives a throughput free of the
+run's start and end, and radalign_request_stage_seconds over the same window gives the decode /
+compute / encode split. CPU seconds of the server (from /proc), of the load generator (rusage) and
+of everything else on the machine (/proc/stat) are reported with the rates. Prints Markdown tables
+of the medians over the repeats, and the ratios to the peer measured in the same repeat; writes
+every raw figure to DIR/results.json.
 
 Exit status 1 if an answer differs or a request fails; speed is reported, never asserted.
 Client and server share this machine's cores: read the CPU columns with the rates.
@@ -48,6 +50,7 @@ STAGES = ("decode", "compute", "encode")
 SIZES = {"1200": "fit_1200", "100k": "fit_100k"}
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 GENERATOR_TIMEOUT_S = 600  # a run that has not ended by then has hung
+IDLE_TIMEOUT_S = 300  # for the server to finish what the previous run left
 
 
 def log(*args):
@@ -146,6 +149,22 @@ def stage_means_us(before, after, transport):
     return means
 
 
+def wait_idle(http_addr, timeout_s=IDLE_TIMEOUT_S):
+    """Waits until the server has no request in flight; returns the seconds waited.
+
+    A run ends with up to C requests cut, which the server may still work through (a cancelled
+    request is dropped only between stages); the next run must not queue behind them.
+    """
+    started = time.monotonic()
+    while True:
+        _, series = scrape(http_addr)
+        if total(series, "radalign_requests_in_flight") == 0:
+            return time.monotonic() - started
+        if time.monotonic() - started > timeout_s:
+            sys.exit(f"the server still has requests in flight after {timeout_s} s")
+        time.sleep(0.2)
+
+
 def fits_done(series, transport):
     return total(series, "radalign_request_stage_seconds_count", transport=transport,
                  stage="compute")
@@ -181,14 +200,13 @@ def answers_by_code(before, after, transport):
 def server_failures(codes, transport, concurrency):
     """Answers that were not a fit, beyond what stopping the client explains.
 
-    The generator stops with up to C requests in flight: gRPC reports those CANCELLED (and a
-    request cut during its upload may fail to decode), so up to C such answers are the cut, not a
-    failure.
+    The generator stops with up to C requests in flight, which the server answers as cancelled
+    (gRPC Canceled; HTTP 499, client closed the connection): up to C of those are the cut.
     """
     ok = "OK" if transport == "grpc" else "200"
+    cut_code = "Canceled" if transport == "grpc" else "499"
     bad = sum(n for code, n in codes.items() if code != ok)
-    cut = min(bad, concurrency) if transport == "grpc" else 0
-    return bad - cut
+    return bad - min(codes.get(cut_code, 0), concurrency)
 
 
 # --- load generators --------------------------------------------------------------------------
@@ -271,6 +289,7 @@ def run_cell(transport, size, concurrency, bound, files, server, peer, workdir):
     metered = transport != "peer"
     target = server["proc"] if metered else peer["proc"]
 
+    idle_wait_s = wait_idle(server["http"])
     before = scrape(server["http"]) if metered else None
     cpu0, gen_cpu0, busy0 = cpu_s(target.pid), children_cpu_s(), machine_busy()
     started = time.monotonic()
@@ -300,7 +319,7 @@ def run_cell(transport, size, concurrency, bound, files, server, peer, workdir):
 
     machine = (busy1[0] - busy0[0]) / max(busy1[1] - busy0[1], 1) * os.cpu_count()
     result = {"transport": transport, "size": size, "concurrency": concurrency, "bound": bound,
-              "elapsed_s": elapsed, **client,
+              "elapsed_s": elapsed, "idle_wait_s": idle_wait_s, **client,
               "target_cores": (cpu1 - cpu0) / elapsed,
               "generator_cores": (gen_cpu1 - gen_cpu0) / elapsed,
               "machine_cores": machine,
@@ -312,8 +331,10 @@ def run_cell(transport, size, concurrency, bound, files, server, peer, workdir):
     if metered:
         after = scrape(server["http"])
         result.update(server_window=window, server_rps=window["rps"],
-                      stage_us=stage_means_us(before[1], after[1], transport),
-                      handling_us=handling_mean_us(before[1], after[1], transport),
+                      # over the window too: the requests cut at the end would count as
+                      # stages of zero length
+                      stage_us=stage_means_us(first[1], second[1], transport),
+                      handling_us=handling_mean_us(first[1], second[1], transport),
                       server_codes=answers_by_code(before[1], after[1], transport),
                       server_fits=fits_done(after[1], transport) - fits_done(before[1], transport))
         result["server_failures"] = server_failures(result["server_codes"], transport,
@@ -476,12 +497,14 @@ def markdown(results, answers, args):
             f"{med([r['generator_cores'] for r in rs]):.2f} | "
             f"{med([r['other_cores'] for r in rs]):.2f} |")
 
-    out.append("\nWhere a Fit's time goes in the server: means per request over each whole run "
+    out.append("\nWhere a Fit's time goes in the server: means per request over the middle of "
+               "each run "
                "(wall time on the worker; medians over the repeats). decode, compute and encode "
                "are radalign_request_stage_seconds; handling is grpc_server_handling_seconds or "
                "http_request_duration_seconds (Fit route); handling − stages is the wait for a "
-               "worker and the adapter's own work; client − handling is the rest of the round "
-               "trip (client, kernel, framing).\n")
+               "worker and the adapter's own work; client − handling (C = 1 only: the client's "
+               "mean covers the whole run) is the rest of the round trip (client, kernel, "
+               "framing, gRPC's receive of the message).\n")
     out.append("| transport | request | C | decode | compute | encode | handling "
                "| handling − stages | client mean | client − handling |")
     out.append("|---|---|---|---|---|---|---|---|---|---|")
@@ -497,7 +520,7 @@ def markdown(results, answers, args):
             f"{fmt_us(med([r['handling_us'] for r in rs]))} | "
             f"{fmt_us(med([r['handling_us'] - sum(r['stage_us'].values()) for r in rs]))} | "
             f"{fmt_us(med([r['mean_us'] for r in rs]))} | "
-            f"{fmt_us(med([r['mean_us'] - r['handling_us'] for r in rs]))} |")
+            f"{fmt_us(med([r['mean_us'] - r['handling_us'] for r in rs])) if c == 1 else '–'} |")
 
     out.append("\nAgainst the peer at C = 8: the ratio of the fits/s above within each repeat, "
                "median (range) over the repeats.\n")
@@ -537,6 +560,8 @@ def main():
                         help="requests per peer run (8 at a time)")
     parser.add_argument("--peer-requests-100k", type=int, default=8)
     parser.add_argument("--no-peer", action="store_true")
+    parser.add_argument("--label", default="",
+                        help="what the server binary is, for the report (e.g. a patched build)")
     args = parser.parse_args()
 
     server_bin = args.server or args.build / "server/radalign-server"
@@ -558,7 +583,8 @@ def main():
                              text=True).stdout.strip()
     tree = subprocess.run(["git", "-C", str(REPO), "describe", "--always", "--dirty"],
                           capture_output=True, text=True).stdout.strip()
-    version += f" built from tree {tree}" if tree else ""
+    version += f", bench tree {tree}" if tree else ""
+    version += f", server {server_bin}" + (f" ({args.label})" if args.label else "")
     started_utc = time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime())
     load_at_start = pathlib.Path("/proc/loadavg").read_text().split()[0]
     proc, addrs = start([str(server_bin), "--grpc-listen", "127.0.0.1:0", "--http-listen",
@@ -582,7 +608,8 @@ def main():
                         log(f"repeat {repeat} {transport} {size} c{c}: "
                             f"{rate(r):.4g} fits/s, p50 "
                             f"{fmt_us(r['p50_us'])}, p99 {fmt_us(r['p99_us'])}, failed "
-                            f"{r['failed']}, server answers {r['server_codes']}")
+                            f"{r['failed']}, server answers {r['server_codes']}, waited "
+                            f"{r['idle_wait_s']:.1f} s for the server to be idle")
                         if r["failed"] or r["server_failures"]:
                             ok = False
                 if not args.no_peer:
