@@ -13,7 +13,7 @@ RUN apt-get update \
       libeigen3-dev libnlopt-cxx-dev \
       protobuf-compiler libprotobuf-dev \
       libgrpc++-dev protobuf-compiler-grpc libboost-dev prometheus-cpp-dev libsimdjson-dev \
-      golang-github-gogo-googleapis-dev \
+      golang-github-gogo-googleapis-dev grpc-proto \
  && apt-get clean && rm -rf /var/lib/apt/lists/*
 
 # .dockerignore keeps the context to the sources, so only a source change reruns the build.
@@ -47,13 +47,11 @@ ENV RADALIGN_GRPC_LISTEN=0.0.0.0:50051 \
     RADALIGN_HTTP_LISTEN=0.0.0.0:8080 \
     RADALIGN_DRAIN_TIMEOUT_S=8
 EXPOSE 50051 8080
-# GET /healthz on the HTTP port the environment names, healthy on status 200. Slim has no HTTP
-# client; bash's /dev/tcp needs no package (curl would add 7.7 MB and 16 libraries, LDAP, Kerberos,
-# SSH among them), and --timeout ends a check that gets no answer.
+# grpc.health.v1 Check on the gRPC port the environment names, with the image's own CLI: the same
+# check as the Kubernetes probes, and no package added (slim has no HTTP client; curl would bring
+# 7.7 MB and 16 libraries, LDAP, Kerberos and SSH among them). Exit 1 unless SERVING.
 HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
-  CMD bash -c 'exec 3<>"/dev/tcp/127.0.0.1/${RADALIGN_HTTP_LISTEN##*:}" \
-    && printf "GET /healthz HTTP/1.1\r\nHost: localhost\r\nConnection: close\r\n\r\n" >&3 \
-    && read -r _ status _ <&3 && [ "$status" = 200 ]'
+  CMD radalign health --grpc "127.0.0.1:${RADALIGN_GRPC_LISTEN##*:}" --deadline-s 2
 # The server drains in-flight requests on SIGTERM and exits 0; it runs as PID 1, so it must (and does)
 # handle the signal itself.
 STOPSIGNAL SIGTERM

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Builds the image with podman, runs it, and checks it as a user would: /healthz, the image's
-# HEALTHCHECK, gRPC health, one Fit over HTTP and one over gRPC (same biases, and the vector's
-# least-squares optimum), a non-root process, and SIGTERM ending it with exit 0.
+# HEALTHCHECK, gRPC health, one Fit over HTTP, one over gRPC and one with the image's own CLI (same
+# biases, and the vector's least-squares optimum), a non-root process, and SIGTERM ending it with
+# exit 0.
 #
 #   bash docker/test-container.sh [VECTOR.json]     (default ../shared/vectors/fit_noisy_raw.json)
 #
@@ -92,15 +93,12 @@ echo "started, /healthz answers: $(elapsed "$t")"
 
 # The image's own HEALTHCHECK command, run by podman inside the container.
 podman healthcheck run "$container" >/dev/null || fail "the image's HEALTHCHECK reports unhealthy"
-# ... and it can fail: a closed port, and a route that answers 404.
+# ... and it can fail: the same command against a closed port.
 health_cmd=$(podman inspect -f '{{index .Config.Healthcheck.Test 1}}' "$container")
-if podman exec -e RADALIGN_HTTP_LISTEN=0.0.0.0:1 "$container" sh -c "$health_cmd" 2>/dev/null; then
+if podman exec -e RADALIGN_GRPC_LISTEN=0.0.0.0:1 "$container" sh -c "$health_cmd" >/dev/null 2>&1; then
   fail "HEALTHCHECK passes on a closed port"
 fi
-if podman exec "$container" sh -c "${health_cmd/\/healthz/\/no-such-route}" 2>/dev/null; then
-  fail "HEALTHCHECK passes on a 404"
-fi
-echo "HEALTHCHECK: healthy (and unhealthy on a closed port and on a 404)"
+echo "HEALTHCHECK: healthy (and unhealthy on a closed port)"
 
 uid_inside=$(podman exec "$container" id -u)
 uid_host=$(awk '/^Uid:/ { print $2 }' "/proc/$pid/status")
@@ -115,6 +113,9 @@ EOF
 in_container_net curl -fsS --max-time 30 -X POST -H 'content-type: application/json' \
   --data-binary @"$work/request.json" -o "$work/http.json" \
   http://127.0.0.1:8080/v1/alignment:fit || fail "HTTP Fit failed"
+# The image's own CLI over gRPC, from inside the container.
+podman exec -i "$container" radalign fit --grpc 127.0.0.1:50051 --deadline-s 30 - \
+  <"$work/request.json" >"$work/cli.json" || fail "radalign fit --grpc inside the container failed"
 
 protoc -I "$repo/proto" --python_out="$work" --grpc_python_out="$work" \
   --plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin "$repo/proto/radalign/v1/alignment.proto"
@@ -125,7 +126,7 @@ import grpc
 from google.protobuf import json_format
 from radalign.v1 import alignment_pb2, alignment_pb2_grpc
 
-vector_path, http_path = sys.argv[1:3]
+vector_path, http_path, cli_path = sys.argv[1:4]
 channel = grpc.insecure_channel("127.0.0.1:50051")
 # grpc.health.v1.Health/Check with service "": an empty request; SERVING is field 1 = 1 (b"\x08\x01").
 check = channel.unary_unary("/grpc.health.v1.Health/Check")
@@ -139,23 +140,26 @@ request = json_format.ParseDict(vector["request"], alignment_pb2.FitRequest())
 reply = alignment_pb2_grpc.AlignmentServiceStub(channel).Fit(request, timeout=30)
 grpc_bias = json_format.MessageToDict(reply.bias)
 http_bias = json.load(open(http_path))["bias"]
+cli_bias = json.load(open(cli_path))["bias"]
 expected = vector["expected"]["biasRad"]
 arcsec = 180 * 3600 / math.pi
 worst_transport = worst_expected = 0.0
 for name, want in expected.items():
-    g, h = grpc_bias.get(name, 0.0), http_bias.get(name, 0.0)
-    worst_transport = max(worst_transport, abs(g - h) * arcsec)
+    g = grpc_bias.get(name, 0.0)
+    for other in (http_bias, cli_bias):
+        worst_transport = max(worst_transport, abs(g - other.get(name, 0.0)) * arcsec)
     worst_expected = max(worst_expected, abs(g - want) * arcsec)
-print(f"Fit: gRPC {grpc_bias}, HTTP {http_bias}")
-# Same server, same deterministic fit: the transports must agree to rounding; the vector's optimum
+print(f"Fit: gRPC {grpc_bias}, HTTP {http_bias}, CLI {cli_bias}")
+# Same server, same deterministic fit: the clients must agree to rounding; the vector's optimum
 # is met by Nelder-Mead to 0.01 arcsec (../shared/vectors/README.md).
 if worst_transport > 1e-9:
-    sys.exit(f"gRPC and HTTP biases differ by {worst_transport:.3g} arcsec")
+    sys.exit(f"gRPC, HTTP and CLI biases differ by up to {worst_transport:.3g} arcsec")
 if worst_expected > 0.01:
     sys.exit(f"bias is {worst_expected:.3g} arcsec from the vector's optimum")
-print(f"gRPC = HTTP to {worst_transport:.1e} arcsec; {worst_expected:.1e} arcsec from the optimum")
+print(f"gRPC = HTTP = CLI to {worst_transport:.1e} arcsec; {worst_expected:.1e} arcsec from the optimum")
 EOF
-PYTHONPATH="$work" in_container_net /usr/bin/python3 "$work/grpc_check.py" "$vector" "$work/http.json" ||
+PYTHONPATH="$work" in_container_net /usr/bin/python3 "$work/grpc_check.py" "$vector" "$work/http.json" \
+  "$work/cli.json" ||
   fail "gRPC checks failed"
 
 # podman stop sends the image's STOPSIGNAL (SIGTERM); the server must drain and exit 0 before the
