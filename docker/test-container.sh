@@ -59,9 +59,11 @@ if ! podman image exists docker.io/library/debian:bookworm-slim ||
 fi
 
 t=$(now)
+# Run by image ID: another checkout's test may be tagging the same name at the same time.
 quiet "$work/build.log" podman build --format docker --isolation=chroot \
-  -f "$repo/docker/Dockerfile" -t "$image" "$repo"
-size_mb=$(podman image inspect -f '{{.Size}}' "$image" | awk '{ printf "%.1f", $1 / 1e6 }')
+  --iidfile "$work/image-id" -f "$repo/docker/Dockerfile" -t "$image" "$repo"
+image_id=$(cat "$work/image-id")
+size_mb=$(podman image inspect -f '{{.Size}}' "$image_id" | awk '{ printf "%.1f", $1 / 1e6 }')
 echo "image build: $(elapsed "$t"), $image is $size_mb MB"
 
 t=$(now)
@@ -70,7 +72,7 @@ t=$(now)
 podman --runtime "$runtime" run -d --name "$container" \
   --ulimit nofile=20000:20000 --ulimit nproc=1000:1000 \
   --network none --read-only --cap-drop=ALL --security-opt=no-new-privileges \
-  "$image" >/dev/null 2>"$work/run.log" || fail "podman run: $(cat "$work/run.log")"
+  "$image_id" >/dev/null 2>"$work/run.log" || fail "podman run: $(cat "$work/run.log")"
 pid=$(podman inspect -f '{{.State.Pid}}' "$container")
 [ "$pid" -gt 0 ] || fail "container did not start: $(podman logs "$container" 2>&1)"
 in_container_net() { nsenter --target "$pid" --net "$@"; }
