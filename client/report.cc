@@ -17,6 +17,7 @@ namespace {
 
 constexpr double kArcsecPerRad = 648000.0 / std::numbers::pi;
 constexpr double kDegPerRad = 180.0 / std::numbers::pi;
+constexpr double kDefaultOutlierScale_m = 5e3;  // SimulateRequest.outlier_scale_m unset
 
 [[gnu::format(printf, 1, 2)]] std::string Format(const char* format, ...) {
   char buffer[512];
@@ -38,14 +39,126 @@ std::string Cell(double value) {
 
 double Arcsec(double rad) { return rad * kArcsecPerRad; }
 
-}  // namespace
+// A parameter's value in the unit people read it in: arcseconds for angles, metres, parts per
+// million for the range gain, milliseconds for the time bias.
+struct HumanUnit {
+  double per_wire_unit;
+  const char* name;
+};
 
-void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& response,
-                   std::ostream& out) {
-  const v1::Orientation& nominal = request.nominal();
+HumanUnit UnitOf(v1::Parameter p) {
+  switch (p) {
+    case v1::EPSILON:
+    case v1::TAU:
+    case v1::BETA_A:
+    case v1::EPSILON_A:
+      return {kArcsecPerRad, "arcsec"};
+    case v1::RANGE_GAIN:
+      return {1e6, "ppm"};
+    case v1::TIME_BIAS:
+      return {1e3, "ms"};
+    case v1::RANGE_BIAS:
+    case v1::SITE_NORTH:
+    case v1::SITE_UP:
+    case v1::SITE_EAST:
+    default:  // proto3 enums are open; the API refuses unknown values before this
+      return {1.0, "m"};
+  }
+}
+
+std::string ParameterLabel(int p) {
+  return v1::Parameter_IsValid(p) ? v1::Parameter_Name(static_cast<v1::Parameter>(p))
+                                  : "PARAMETER_" + std::to_string(p);
+}
+
+void WriteEstimates(const v1::FitResponse& response, std::ostream& out) {
+  out << Format("  %-12s %14s   %12s  %s\n", "parameter", "estimate", "stddev", "unit");
+  for (const auto& e : response.estimates()) {
+    const HumanUnit unit = UnitOf(e.parameter());
+    out << Format("  %-12s %14.4f ± %12.4f  %s\n", ParameterLabel(e.parameter()).c_str(),
+                  e.value() * unit.per_wire_unit, e.stddev() * unit.per_wire_unit, unit.name);
+  }
+  const int n = response.estimates_size();
+  if (n > 1 && response.correlation_size() == n * n) {
+    out << "Correlation:\n" << Format("  %-12s", "");
+    for (const auto& e : response.estimates()) {
+      out << Format(" %10.10s", ParameterLabel(e.parameter()).c_str());
+    }
+    out << "\n";
+    for (int i = 0; i < n; ++i) {
+      out << Format("  %-12s", ParameterLabel(response.estimates(i).parameter()).c_str());
+      for (int j = 0; j < n; ++j) out << Format(" %10.4f", response.correlation(i * n + j));
+      out << "\n";
+    }
+  }
+}
+
+// Every outlier would flood a terminal: the count and the first few.
+constexpr int kOutliersListed = 10;
+
+void WriteOutliers(const v1::FitResponse& response, std::ostream& out) {
+  if (response.outliers_size() > 0) {
+    out << Format("Outliers: %d samples down-weighted by the robust loss",
+                  response.outliers_size());
+    out << (response.outliers_size() > kOutliersListed ? ", the first:\n" : ":\n");
+    out << Format("  %-12s %8s  %12s  %8s\n", "track", "sample", "time [s]", "weight");
+    for (int i = 0; i < response.outliers_size() && i < kOutliersListed; ++i) {
+      const auto& o = response.outliers(i);
+      out << Format("  %-12s %8u  %12.3f  %8.4f\n", o.target_id().c_str(), o.sample(), o.time_s(),
+                    o.weight());
+    }
+  }
+  for (const auto& t : response.flagged_tracks()) {
+    out << Format(
+        "Track %s is not its reference's target: %.1f%% of its samples are outliers, "
+        "rms after %.6g m\n",
+        t.target_id().c_str(), 100.0 * t.outlier_fraction(), t.rms_after_m());
+  }
+}
+
+// The extended model's truth, when any of it is injected.
+void WriteInjectedTruth(const v1::SimulateRequest& r, std::ostream& out) {
+  const v1::SiteVector& s = r.true_site_offset_m();
+  if (r.true_bias_epsilon_a_rad() != 0.0 || r.true_range_bias_m() != 0.0 ||
+      r.true_range_gain() != 0.0 || r.true_time_bias_s() != 0.0 || s.north() != 0.0 ||
+      s.up() != 0.0 || s.east() != 0.0) {
+    out << Format(
+        "Injected: epsilon_a %.3f\", range bias %.3f m, range gain %.3f ppm, time bias "
+        "%.3f ms, site offset (north %.3f, up %.3f, east %.3f) m\n",
+        Arcsec(r.true_bias_epsilon_a_rad()), r.true_range_bias_m(), r.true_range_gain() * 1e6,
+        r.true_time_bias_s() * 1e3, s.north(), s.up(), s.east());
+  }
+  if (r.outlier_fraction() > 0.0) {
+    out << Format("Outliers: %.2f%% of the references moved by %.6g m\n",
+                  100.0 * r.outlier_fraction(),
+                  r.outlier_scale_m() > 0.0 ? r.outlier_scale_m() : kDefaultOutlierScale_m);
+  }
+}
+
+// Every estimated parameter of an extended fit at each report time, in its human unit.
+void WriteParameterStatistics(const v1::SimulateResponse& response, std::ostream& out) {
+  bool header = false;
+  for (const auto& p : response.rms_vs_time()) {
+    for (const auto& e : p.parameters()) {
+      if (!header) {
+        out << "Every estimated parameter (efficiency = CRLB / RMS; 1 is efficient):\n";
+        out << Format("%8s  %-12s %12s %12s %12s %10s  %s\n", "time_s", "parameter", "rms", "mean",
+                      "crlb", "efficiency", "unit");
+        header = true;
+      }
+      const HumanUnit unit = UnitOf(e.parameter());
+      out << Format("%8.2f  %-12s %12.4f %12.4f %12.4f %10.4f  %s\n", p.time_s(),
+                    ParameterLabel(e.parameter()).c_str(), e.rms_error() * unit.per_wire_unit,
+                    e.mean_error() * unit.per_wire_unit, e.crlb_stddev() * unit.per_wire_unit,
+                    e.efficiency(), unit.name);
+    }
+  }
+}
+
+// The paper's table: the three fitted angles beside their nominal and corrected values.
+void WritePaperAngles(const v1::Orientation& nominal, const v1::FitResponse& response,
+                      std::ostream& out) {
   const v1::Orientation& corrected = response.corrected();
-  out << Format("Alignment fit: %u samples in %d tracks\n", response.samples(),
-                response.tracks_size());
   out << Format("  %-10s %14s   %12s  %14s  %16s\n", "angle", "bias [\"]", "stddev [\"]",
                 "nominal [deg]", "corrected [deg]");
   const auto row = [&out](const char* name, double bias_rad, double stddev_rad, double nominal_rad,
@@ -61,6 +174,26 @@ void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& respons
       nominal.beta_a_rad(), corrected.beta_a_rad());
   out << Format("  %-10s %29s  %14.7f  %16.7f\n", "epsilon_a", "(held at nominal)",
                 nominal.epsilon_a_rad() * kDegPerRad, corrected.epsilon_a_rad() * kDegPerRad);
+}
+
+}  // namespace
+
+void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& response,
+                   std::ostream& out) {
+  const v1::Orientation& nominal = request.nominal();
+  const v1::Orientation& corrected = response.corrected();
+  out << Format("Alignment fit: %u samples in %d tracks\n", response.samples(),
+                response.tracks_size());
+  if (response.estimates_size() > 0) {
+    WriteEstimates(response, out);
+    out << Format(
+        "Corrected orientation [deg]: epsilon %.7f, tau %.7f, beta_a %.7f, "
+        "epsilon_a %.7f\n",
+        corrected.epsilon_rad() * kDegPerRad, corrected.tau_rad() * kDegPerRad,
+        corrected.beta_a_rad() * kDegPerRad, corrected.epsilon_a_rad() * kDegPerRad);
+  } else {
+    WritePaperAngles(nominal, response, out);
+  }
   out << Format("RMS residual: before %.6g m, after %.6g m\n", response.rms_before_m(),
                 response.rms_after_m());
   if (response.tracks_size() > 0) {
@@ -73,6 +206,8 @@ void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& respons
   }
   out << Format("Evaluations %u, termination %s, condition number %.6g\n", response.evaluations(),
                 response.termination().c_str(), response.condition_number());
+  WriteOutliers(response, out);
+  for (const auto& w : response.warnings()) out << "Warning: " << w << "\n";
   if (!response.message().empty()) out << response.message() << "\n";
 }
 
@@ -84,6 +219,7 @@ void WriteSimulateTable(const v1::SimulateRequest& request, const v1::SimulateRe
   out << Format(
       "True misalignment (bias before alignment): epsilon %.3f\", tau %.3f\", beta_a %.3f\"\n",
       Arcsec(truth.epsilon_rad()), Arcsec(truth.tau_rad()), Arcsec(truth.beta_a_rad()));
+  WriteInjectedTruth(request, out);
   out << "Bias-estimate error over the runs, arcseconds (CRLB: raw-measurement bound):\n";
   out << Format("%8s %8s | %9s %9s %9s | %9s %9s %9s | %9s %9s %9s\n", "time_s", "samples",
                 "rms_eps", "rms_tau", "rms_beta", "mean_eps", "mean_tau", "mean_beta", "crlb_eps",
@@ -96,6 +232,7 @@ void WriteSimulateTable(const v1::SimulateRequest& request, const v1::SimulateRe
                   Arcsec(p.mean_error().beta_a_rad()), Arcsec(p.crlb_stddev().epsilon_rad()),
                   Arcsec(p.crlb_stddev().tau_rad()), Arcsec(p.crlb_stddev().beta_a_rad()));
   }
+  WriteParameterStatistics(response, out);
 }
 
 std::optional<std::string> WriteFigureCsv(const v1::SimulateResponse& response,

@@ -12,12 +12,15 @@
 namespace radalign::client {
 
 // Bias per angle in arcseconds with its standard deviation, the corrected angles in degrees, RMS
-// before and after overall and per track, evaluations, termination and condition number.
+// before and after overall and per track, evaluations, termination and condition number. An
+// extended fit lists its estimates instead (value ± stddev: arcsec, m, ppm for the range gain, ms
+// for the time bias) with their correlation, and its outliers, flagged tracks and warnings.
 void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& response,
                    std::ostream& out);
 
 // The RMS-vs-time table (paper Fig. 4) in arcseconds with the mean-error and CRLB columns, and the
-// true misalignment, i.e. the bias before alignment.
+// true misalignment, i.e. the bias before alignment; for an extended fit also every estimated
+// parameter's RMS, mean error, CRLB and efficiency (CRLB / RMS) in the units above.
 void WriteSimulateTable(const v1::SimulateRequest& request, const v1::SimulateResponse& response,
                         std::ostream& out);
 
