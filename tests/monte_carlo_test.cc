@@ -2,6 +2,12 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "radalign/core/extended_fit.h"
+
 namespace radalign::core {
 namespace {
 
@@ -125,6 +131,111 @@ TEST(MonteCarlo, CancelAndProgress) {
   EXPECT_EQ(r.status().code(), StatusCode::kCancelled);
   EXPECT_LT(calls, 50);
   EXPECT_EQ(last, calls);
+}
+
+// --- The extended fit ----------------------------------------------------------------------
+
+ExtendedFitOptions MaximumLikelihood(std::vector<Parameter> parameters,
+                                     const MeasurementNoise& noise) {
+  ExtendedFitOptions fit;
+  fit.parameters = std::move(parameters);
+  fit.solver = Solver::kLevenbergMarquardt;
+  fit.noise = noise;
+  return fit;
+}
+
+TEST(MonteCarlo, ExtendedFitDoesNotDependOnThreadCount) {
+  Scenario s = PaperLikeScenario(10.0);
+  s.sensor_bias.range_bias_m = 30.0;
+  s.outliers.fraction = 0.02;
+  MonteCarloOptions o;
+  o.runs = 6;
+  o.seed = 5;
+  o.source = TrackSource::kRaw;
+  o.report_times_s = {5, 10};
+  o.extended_fit = MaximumLikelihood(
+      {Parameter::kEpsilon, Parameter::kTau, Parameter::kBetaA, Parameter::kRangeBias}, s.noise);
+  o.extended_fit->loss = Loss::kHuber;
+  o.threads = 1;
+  const auto one = RunMonteCarlo(s, o);
+  o.threads = 2;
+  const auto two = RunMonteCarlo(s, o);
+  ASSERT_TRUE(one.ok() && two.ok()) << one.status().message() << two.status().message();
+  ExpectIdentical(*one, *two);
+  for (std::size_t r = 0; r < 2; ++r) {
+    ASSERT_EQ(one->rms_vs_time[r].parameters.size(), 4u);
+    for (std::size_t p = 0; p < 4; ++p) {
+      EXPECT_EQ(one->rms_vs_time[r].parameters[p].rms_error,
+                two->rms_vs_time[r].parameters[p].rms_error);
+    }
+  }
+  EXPECT_EQ(one->rms_vs_time[1].parameters[3].parameter, Parameter::kRangeBias);
+  EXPECT_GT(one->rms_vs_time[1].parameters[3].rms_error, 0.0);
+}
+
+// The extended bound of the paper's three angles is the paper's bound, also for a sensor with a
+// tilt bias and a site offset, whose geometry both must see alike.
+TEST(MonteCarlo, ExtendedBoundOfTheThreeAnglesIsThePaperBound) {
+  Scenario s = PaperLikeScenario(20.0);
+  s.sensor_bias.epsilon_a_rad = 90.0 / kArcsecPerRad;
+  s.sensor_bias.site_offset_m = Vec3(300.0, -50.0, 200.0);
+  MonteCarloOptions o;
+  o.runs = 2;
+  o.source = TrackSource::kRaw;
+  o.report_times_s = {4, 20};
+  const auto paper = RunMonteCarlo(s, o);
+  o.extended_fit = MaximumLikelihood({}, s.noise);
+  const auto extended = RunMonteCarlo(s, o);
+  ASSERT_TRUE(paper.ok() && extended.ok())
+      << paper.status().message() << extended.status().message();
+  for (std::size_t r = 0; r < 2; ++r) {
+    const RmsPoint& e = extended->rms_vs_time[r];
+    ASSERT_EQ(e.parameters.size(), 3u);
+    for (int k = 0; k < 3; ++k) {
+      const double want = paper->rms_vs_time[r].crlb_stddev[k];
+      EXPECT_NEAR(e.crlb_stddev[k], want, 1e-9 * want) << "angle " << k;
+      EXPECT_EQ(e.parameters[k].crlb_stddev, e.crlb_stddev[k]);
+      EXPECT_EQ(e.parameters[k].efficiency, e.crlb_stddev[k] / e.rms_error[k]);
+    }
+  }
+}
+
+TEST(MonteCarlo, ExtendedFitRecoversEveryInjectedParameterFromNearlyNoiselessRuns) {
+  Scenario s = PaperLikeScenario(20.0);
+  s.noise = {1e-6, 1e-12, 1e-12};
+  s.sensor_bias.range_bias_m = 35.0;
+  s.sensor_bias.range_gain = 250e-6;
+  s.sensor_bias.time_bias_s = 0.07;
+  s.sensor_bias.site_offset_m = Vec3(12.0, -4.0, 7.5);
+  const std::vector<Parameter> set = {
+      Parameter::kEpsilon,   Parameter::kTau,       Parameter::kBetaA,
+      Parameter::kRangeBias, Parameter::kRangeGain, Parameter::kTimeBias,
+      Parameter::kSiteNorth, Parameter::kSiteUp,    Parameter::kSiteEast};
+  MonteCarloOptions o;
+  o.runs = 2;
+  o.source = TrackSource::kRaw;
+  o.extended_fit = MaximumLikelihood(set, s.noise);
+  const auto r = RunMonteCarlo(s, o);
+  ASSERT_TRUE(r.ok()) << r.status().message();
+  const FullBias truth = TrueFullBias(s);
+  ASSERT_EQ(r->rms_vs_time[0].parameters.size(), set.size());
+  for (const ParameterStatistics& p : r->rms_vs_time[0].parameters) {
+    // < 1e-6 relative (issue 4, "noiseless recovery").
+    EXPECT_LT(p.rms_error, 1e-6 * std::abs(truth[Index(p.parameter)]))
+        << ParameterName(p.parameter) << ": truth " << truth[Index(p.parameter)];
+  }
+}
+
+TEST(MonteCarlo, UnobservableExtendedSetIsRefusedNamingTheParameters) {
+  const Scenario s = PaperLikeScenario(10.0);
+  MonteCarloOptions o;
+  o.source = TrackSource::kRaw;
+  o.extended_fit = MaximumLikelihood(
+      {Parameter::kEpsilon, Parameter::kTau, Parameter::kBetaA, Parameter::kEpsilonA}, s.noise);
+  const auto r = RunMonteCarlo(s, o);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(r.status().message().find("EPSILON_A"), std::string::npos) << r.status().message();
 }
 
 TEST(MonteCarlo, RefusesBadOptions) {

@@ -7,6 +7,7 @@
 #include <thread>
 
 #include "radalign/core/crlb.h"
+#include "radalign/core/extended_fit.h"
 #include "radalign/core/random.h"
 
 namespace radalign::core {
@@ -68,10 +69,100 @@ void AddToReduction(const SmoothedTrack& track, std::size_t first_measurement,
   }
 }
 
+// Track i of the fit: the estimate's first `count` entries against their references.
+FitTrack MakeFitTrack(std::size_t i, const SmoothedTrack& track, std::size_t first_measurement,
+                      const TargetSeries& series, std::size_t count) {
+  FitTrack out;
+  out.target_id = std::to_string(i + 1);
+  out.target_id.insert(0, 1, 'T');  // not "T" + ...: GCC 12 -Wrestrict false positive
+  out.time_s.assign(track.time_s.begin(), track.time_s.begin() + count);
+  out.radar.reserve(count);
+  out.reference_m.reserve(count);
+  for (std::size_t j = 0; j < count; ++j) {
+    out.radar.push_back(PositionOf(track.state[j]));
+    out.reference_m.push_back(series.reference_m[j + first_measurement]);
+  }
+  return out;
+}
+
 struct RunOutcome {
-  std::vector<AngleBias> error;  // per report time: estimate - true
+  // Per report time: estimate - true of every estimated parameter, zero for the others.
+  std::vector<FullBias> error;
   Status status;
 };
+
+// Which entries of a FullBias are estimated: 1 for those, 0 for the held ones.
+FullBias EstimatedMask(const std::vector<Parameter>& parameters) {
+  FullBias mask = FullBias::Zero();
+  for (Parameter p : parameters) mask[Index(p)] = 1.0;
+  return mask;
+}
+
+Status AtReportTime(double report_time_s, const Status& status) {
+  return Status(status.code(),
+                "report time " + std::to_string(report_time_s) + " s: " + status.message());
+}
+
+// The paper's fit at each report time, from prefix sums (or, for the smoother, one reduction of
+// [0, T] each); only the three angles are estimated.
+StatusOr<std::vector<FullBias>> PaperFitErrors(const Scenario& scenario,
+                                               const MonteCarloOptions& options,
+                                               const std::vector<TargetSeries>& series,
+                                               const std::vector<TargetEstimate>& estimates) {
+  std::vector<FullBias> out;
+  const Mat3 w_nominal = SiteToAntenna(scenario.nominal).transpose();
+  AlignmentReduction prefix;  // filtered and raw: grows with T
+  std::vector<std::size_t> added(estimates.size(), 0);
+  for (double report_time : options.report_times_s) {
+    AlignmentReduction reduction;
+    for (std::size_t i = 0; i < estimates.size(); ++i) {
+      const TargetEstimate& e = estimates[i];
+      const std::size_t count = CountUpTo(e.track.time_s, report_time);
+      if (options.source == TrackSource::kSmoothed) {
+        if (count == 0) continue;
+        const SmoothedTrack smoothed = Smooth(e.pass, count);
+        AddToReduction(smoothed, e.first_measurement, series[i], 0, count, w_nominal, &reduction);
+      } else {
+        AddToReduction(e.track, e.first_measurement, series[i], added[i], count, w_nominal,
+                       &prefix);
+        added[i] = count;
+      }
+    }
+    if (options.source != TrackSource::kSmoothed) reduction = prefix;
+    StatusOr<FitSolution> fit = SolveReduced(scenario.nominal, reduction, options.fit);
+    if (!fit.ok()) return AtReportTime(report_time, fit.status());
+    FullBias error = FullBias::Zero();
+    error.head<3>() = fit->bias - scenario.true_bias;
+    out.push_back(error);
+  }
+  return out;
+}
+
+// The extended fit at each report time. It has no prefix sums, so every report time walks its
+// samples.
+StatusOr<std::vector<FullBias>> ExtendedFitErrors(const Scenario& scenario,
+                                                  const MonteCarloOptions& options,
+                                                  const std::vector<TargetSeries>& series,
+                                                  const std::vector<TargetEstimate>& estimates) {
+  std::vector<FullBias> out;
+  const FullBias truth = TrueFullBias(scenario);
+  for (double report_time : options.report_times_s) {
+    std::vector<FitTrack> tracks;
+    for (std::size_t i = 0; i < estimates.size(); ++i) {
+      const TargetEstimate& e = estimates[i];
+      const std::size_t count = CountUpTo(e.track.time_s, report_time);
+      if (count == 0) continue;
+      SmoothedTrack smoothed;
+      if (options.source == TrackSource::kSmoothed) smoothed = Smooth(e.pass, count);
+      const SmoothedTrack& track = options.source == TrackSource::kSmoothed ? smoothed : e.track;
+      tracks.push_back(MakeFitTrack(i, track, e.first_measurement, series[i], count));
+    }
+    StatusOr<ExtendedFitSummary> fit = FitExtended(scenario.nominal, tracks, *options.extended_fit);
+    if (!fit.ok()) return AtReportTime(report_time, fit.status());
+    out.push_back((fit->value - truth).cwiseProduct(EstimatedMask(fit->parameters)));
+  }
+  return out;
+}
 
 RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
                    const TrackerOptions& tracker, std::uint64_t run, FirstRun* first) {
@@ -96,54 +187,74 @@ RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
     estimates.push_back(std::move(e).value());
   }
 
-  const Mat3 w_nominal = SiteToAntenna(scenario.nominal).transpose();
-  AlignmentReduction prefix;  // filtered and raw: grows with T
-  std::vector<std::size_t> added(estimates.size(), 0);
-  for (double report_time : options.report_times_s) {
-    AlignmentReduction reduction;
-    for (std::size_t i = 0; i < estimates.size(); ++i) {
-      const TargetEstimate& e = estimates[i];
-      const std::size_t count = CountUpTo(e.track.time_s, report_time);
-      if (options.source == TrackSource::kSmoothed) {
-        if (count == 0) continue;
-        const SmoothedTrack smoothed = Smooth(e.pass, count);
-        AddToReduction(smoothed, e.first_measurement, (*series)[i], 0, count, w_nominal,
-                       &reduction);
-      } else {
-        AddToReduction(e.track, e.first_measurement, (*series)[i], added[i], count, w_nominal,
-                       &prefix);
-        added[i] = count;
-      }
-    }
-    if (options.source != TrackSource::kSmoothed) reduction = prefix;
-    StatusOr<FitSolution> fit = SolveReduced(scenario.nominal, reduction, options.fit);
-    if (!fit.ok()) {
-      out.status = Status(fit.status().code(), "report time " + std::to_string(report_time) +
-                                                   " s: " + fit.status().message());
-      return out;
-    }
-    out.error.push_back(fit->bias - scenario.true_bias);
+  StatusOr<std::vector<FullBias>> errors =
+      options.extended_fit ? ExtendedFitErrors(scenario, options, *series, estimates)
+                           : PaperFitErrors(scenario, options, *series, estimates);
+  if (!errors.ok()) {
+    out.status = errors.status();
+    return out;
   }
+  out.error = std::move(errors).value();
 
   if (first != nullptr) {
     for (std::size_t i = 0; i < estimates.size(); ++i) {
       const TargetSeries& s = (*series)[i];
       SmoothedTrack track =
           options.source == TrackSource::kSmoothed ? Smooth(estimates[i].pass) : estimates[i].track;
-      FitTrack fit_track;
-      fit_track.target_id = std::to_string(i + 1);
-      fit_track.target_id.insert(0, 1, 'T');  // not "T" + ...: GCC 12 -Wrestrict false positive
-      for (std::size_t j = 0; j < track.state.size(); ++j) {
-        fit_track.time_s.push_back(track.time_s[j]);
-        fit_track.radar.push_back(PositionOf(track.state[j]));
-        fit_track.reference_m.push_back(s.reference_m[j + estimates[i].first_measurement]);
-      }
+      first->fit_tracks.push_back(
+          MakeFitTrack(i, track, estimates[i].first_measurement, s, track.state.size()));
       first->estimates.push_back(std::move(track));
-      first->fit_tracks.push_back(std::move(fit_track));
     }
     first->series = std::move(series).value();
   }
   return out;
+}
+
+// The paper's bound of the three angles, from the truth's samples up to each report time.
+void AddAngleBound(const Scenario& scenario, const std::vector<TargetSeries>& truth,
+                   MonteCarloResult* result) {
+  Orientation true_orientation = WithBias(scenario.nominal, scenario.true_bias);
+  true_orientation.epsilon_a_rad += scenario.sensor_bias.epsilon_a_rad;
+  AngleFisherInformation fisher(true_orientation, scenario.noise);
+  std::vector<std::size_t> added(truth.size(), 0);
+  for (RmsPoint& point : result->rms_vs_time) {
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      const TargetSeries& s = truth[i];
+      const std::size_t count = CountUpTo(s.time_s, point.time_s);
+      for (std::size_t k = added[i]; k < count; ++k) {
+        fisher.Add(s.truth_site_m[k] - scenario.sensor_bias.site_offset_m);
+      }
+      added[i] = count;
+    }
+    StatusOr<AngleBias> bound = fisher.Stddev();
+    point.crlb_stddev = bound.ok() ? bound.value() : AngleBias::Constant(INFINITY);
+  }
+}
+
+// The extended bound of the estimated set; the angle fields get the angles among them. An
+// unobservable set has an infinite bound (the fit refuses it in every run anyway).
+void AddExtendedBound(const Scenario& scenario, const std::vector<TargetSeries>& truth,
+                      const std::vector<Parameter>& parameters, MonteCarloResult* result) {
+  FisherInformation fisher(scenario.nominal, TrueFullBias(scenario), parameters, scenario.noise);
+  std::vector<std::size_t> added(truth.size(), 0);
+  for (RmsPoint& point : result->rms_vs_time) {
+    for (std::size_t i = 0; i < truth.size(); ++i) {
+      const TargetSeries& s = truth[i];
+      const std::size_t count = CountUpTo(s.time_s, point.time_s);
+      // The reference at the stamp and its velocity: straight lines have no acceleration.
+      for (std::size_t k = added[i]; k < count; ++k) {
+        fisher.Add(s.reference_m[k], scenario.targets[i].velocity_mps);
+      }
+      added[i] = count;
+    }
+    StatusOr<ParameterUncertainty> bound = fisher.Bound();
+    const FullBias stddev = bound.ok() ? bound->stddev : FullBias::Constant(INFINITY);
+    point.crlb_stddev = AngleBias::Zero();
+    for (Parameter p : parameters) {
+      point.parameters.push_back({.parameter = p, .crlb_stddev = stddev[Index(p)]});
+      if (Index(p) < 3) point.crlb_stddev[Index(p)] = stddev[Index(p)];
+    }
+  }
 }
 
 Status CheckOptions(const Scenario& scenario, const MonteCarloOptions& options) {
@@ -179,28 +290,24 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
   StatusOr<std::vector<TargetSeries>> truth = SimulateMeasurements(clean, nullptr);
   if (!truth.ok()) return truth.status();
   MonteCarloResult result;
-  {
-    Orientation true_orientation = WithBias(scenario.nominal, scenario.true_bias);
-    true_orientation.epsilon_a_rad += scenario.sensor_bias.epsilon_a_rad;
-    AngleFisherInformation fisher(true_orientation, scenario.noise);
-    std::vector<std::size_t> added(truth->size(), 0);
-    for (double report_time : options.report_times_s) {
-      RmsPoint point;
-      point.time_s = report_time;
-      for (std::size_t i = 0; i < truth->size(); ++i) {
-        const TargetSeries& s = (*truth)[i];
-        const std::size_t count = CountUpTo(s.time_s, report_time);
-        for (std::size_t k = added[i]; k < count; ++k)
-          fisher.Add(s.truth_site_m[k] - scenario.sensor_bias.site_offset_m);
-        added[i] = count;
-        // The filter's track starts at the second measurement.
-        const std::size_t skipped = options.source == TrackSource::kRaw ? 0 : 1;
-        point.samples += static_cast<std::int64_t>(count > skipped ? count - skipped : 0);
-      }
-      StatusOr<AngleBias> bound = fisher.Stddev();
-      point.crlb_stddev = bound.ok() ? bound.value() : AngleBias::Constant(INFINITY);
-      result.rms_vs_time.push_back(point);
+  for (double report_time : options.report_times_s) {
+    RmsPoint point;
+    point.time_s = report_time;
+    for (const TargetSeries& s : *truth) {
+      const std::size_t count = CountUpTo(s.time_s, report_time);
+      // The filter's track starts at the second measurement.
+      const std::size_t skipped = options.source == TrackSource::kRaw ? 0 : 1;
+      point.samples += static_cast<std::int64_t>(count > skipped ? count - skipped : 0);
     }
+    result.rms_vs_time.push_back(point);
+  }
+  if (options.extended_fit) {
+    StatusOr<std::vector<Parameter>> parameters =
+        CanonicalParameters(options.extended_fit->parameters);
+    if (!parameters.ok()) return parameters.status();
+    AddExtendedBound(scenario, *truth, *parameters, &result);
+  } else {
+    AddAngleBound(scenario, *truth, &result);
   }
 
   const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
@@ -240,13 +347,21 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
   }
   // Sums in run order: the same result whatever the thread count.
   for (std::size_t r = 0; r < result.rms_vs_time.size(); ++r) {
-    AngleBias sum = AngleBias::Zero(), sum_squares = AngleBias::Zero();
+    FullBias sum = FullBias::Zero(), sum_squares = FullBias::Zero();
     for (const RunOutcome& o : outcomes) {
       sum += o.error[r];
       sum_squares += o.error[r].cwiseProduct(o.error[r]);
     }
-    result.rms_vs_time[r].mean_error = sum / options.runs;
-    result.rms_vs_time[r].rms_error = (sum_squares / options.runs).cwiseSqrt();
+    const FullBias mean = sum / options.runs;
+    const FullBias rms = (sum_squares / options.runs).cwiseSqrt();
+    RmsPoint& point = result.rms_vs_time[r];
+    point.mean_error = mean.head<3>();
+    point.rms_error = rms.head<3>();
+    for (ParameterStatistics& p : point.parameters) {
+      p.mean_error = mean[Index(p.parameter)];
+      p.rms_error = rms[Index(p.parameter)];
+      p.efficiency = p.crlb_stddev / p.rms_error;
+    }
   }
   return result;
 }

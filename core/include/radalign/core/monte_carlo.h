@@ -1,18 +1,27 @@
 // Monte Carlo of the whole chain: simulate -> track -> fit, repeated over seeded runs (paper Fig.
 // 4).
 //
-// The targets are the same in every run; only the measurement noise is redrawn. Run i draws from
-// the stream StreamSeed(seed, i), and the statistics are summed in run order, so the result does
-// not depend on the thread count. At each report time T the fit uses the samples taken at t <= T.
-// The reductions are prefix sums, so every report time costs one O(1)-per-evaluation fit, except
-// for the RTS smoother, which is re-run over [0, T] for each T.
+// The targets are the same in every run; only the measurement noise (and the outliers) is
+// redrawn. Run i draws its noise from the stream StreamSeed(seed, i) and its outliers from
+// StreamSeed(StreamSeed(seed, i), 1), and the statistics are summed in run order, so the result
+// does not depend on the thread count. At each report time T the fit uses the samples stamped t <=
+// T. For the paper's fit the reductions are prefix sums, so every report time costs one
+// O(1)-per-evaluation fit, except for the RTS smoother, which is re-run over [0, T] for each T.
+//
+// With extended_fit set, every run fits through FitExtended (extended_fit.h) instead, which walks
+// the samples of [0, T] at each report time, and the result carries every estimated parameter's
+// RMS and mean error against the scenario's truth (TrueFullBias), its Cramer-Rao bound from the
+// extended Fisher information (crlb.h) of the clean, noiseless samples, and the efficiency.
 #pragma once
 
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <vector>
 
+#include "radalign/core/bias_model.h"
+#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/scenario.h"
 #include "radalign/core/status.h"
@@ -33,18 +42,32 @@ struct MonteCarloOptions {
   std::vector<double> report_times_s;  // empty: the scenario's duration only
   TrackSource source = TrackSource::kFiltered;
   TrackerOptions tracker;  // its noise is overwritten by the scenario's
-  FitOptions fit;
+  FitOptions fit;          // the paper's fit, when extended_fit is unset
+  // Set: the extended model's fit (any parameter set, solver, loss, noise model) in every run.
+  std::optional<ExtendedFitOptions> extended_fit;
   int threads = 0;                                    // 0: every core
   const std::atomic<bool>* cancel = nullptr;          // set to stop early (returns kCancelled)
   std::function<void(int done, int total)> progress;  // called from worker threads, serialised
 };
 
+// One estimated parameter over the runs, in the units of bias_model.h.
+struct ParameterStatistics {
+  Parameter parameter = Parameter::kEpsilon;
+  double rms_error = 0.0;    // sqrt(mean((estimate - true)^2))
+  double mean_error = 0.0;   // mean(estimate - true)
+  double crlb_stddev = 0.0;  // extended raw-measurement bound of the estimated set
+  double efficiency = 0.0;   // crlb_stddev / rms_error
+};
+
 struct RmsPoint {
   double time_s = 0.0;
+  // The angles eps, tau, beta_a; with extended_fit, zero for an angle that is not estimated.
   AngleBias rms_error = AngleBias::Zero();    // sqrt(mean((estimate - true)^2)) over runs
   AngleBias mean_error = AngleBias::Zero();   // mean(estimate - true)
   AngleBias crlb_stddev = AngleBias::Zero();  // raw-measurement bound for the samples up to time_s
   std::int64_t samples = 0;                   // samples per run in the fit
+  // extended_fit only: every estimated parameter, in Parameter order.
+  std::vector<ParameterStatistics> parameters;
 };
 
 // Run 0 in full, for Fig. 3 and for a ready-made Fit request.
