@@ -2,6 +2,7 @@
 // Fit on the shared vectors.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <functional>
@@ -13,9 +14,12 @@
 #include "api/alignment_api.h"
 #include "api/error.h"
 #include "api/json.h"
+#include "radalign/core/bias_model.h"
+#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
+#include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
 #include "vectors.h"
 
@@ -159,6 +163,9 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
          r.mutable_options()->add_parameters(static_cast<v1::Parameter>(12));
        },
        "options.parameters[1]: unknown value 12"},
+      {"unspecified parameter",
+       [](auto& r) { r.mutable_options()->add_parameters(v1::PARAMETER_UNSPECIFIED); },
+       "options.parameters[0]: PARAMETER_UNSPECIFIED is not a parameter"},
       {"repeated parameter",
        [](auto& r) {
          for (const auto p : {v1::EPSILON, v1::TAU, v1::RANGE_BIAS, v1::TAU}) {
@@ -194,6 +201,18 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
          r.mutable_options()->mutable_noise()->set_sigma_sin_phi_b(-0.002);
        },
        "options.noise.sigma_sin_phi_b: must be > 0"},
+      {"initial step with the extended solvers",
+       [](auto& r) {
+         r.mutable_options()->set_solver(v1::LEVENBERG_MARQUARDT);
+         r.mutable_options()->set_initial_step_rad(1e-3);
+       },
+       "options.initial_step_rad: steers the paper's Nelder-Mead only"},
+      {"x tolerance with an extended set",
+       [](auto& r) {
+         r.mutable_options()->add_parameters(v1::RANGE_BIAS);
+         r.mutable_options()->set_x_tolerance_rad(1e-9);
+       },
+       "options.x_tolerance_rad: steers the paper's Nelder-Mead only"},
       {"infinite sine sigma",
        [](auto& r) {
          r.mutable_options()->mutable_noise()->set_sigma_range_m(50.0);
@@ -498,6 +517,218 @@ core::Scenario ScenarioOf(const v1::SimulateRequest& r) {
   s.true_bias = {r.true_bias().epsilon_rad(), r.true_bias().tau_rad(), r.true_bias().beta_a_rad()};
   s.duration_s = r.duration_s();
   return s;
+}
+
+// --- Extended model ------------------------------------------------------------------------
+
+const core::MeasurementNoise kPaperNoise;  // 50 m, 0.002, 0.002
+
+// Raw noisy plots of 4 targets over 20 s (800 samples) from a sensor with a range bias and gain
+// and, if asked, 5% outlier references and one track whose references are of another target.
+std::vector<core::FitTrack> ExtendedTracks(bool outliers, std::vector<int>* outlier_samples_t1) {
+  core::Scenario s;
+  s.nominal = kNominal;
+  s.true_bias = kTrueBias;
+  s.sensor_bias.range_bias_m = 40.0;
+  s.sensor_bias.range_gain = 300e-6;
+  s.duration_s = 20.0;
+  s.noise = kPaperNoise;
+  s.targets = core::DrawTargets(4, s.nominal, s.duration_s, 1);
+  if (outliers) s.outliers = {.fraction = 0.05, .scale_m = 5e3};
+  core::Rng noise(5), outlier_rng(6);
+  const auto series = core::SimulateMeasurements(s, &noise, &outlier_rng);
+  EXPECT_TRUE(series.ok()) << series.status().message();
+  std::vector<core::FitTrack> tracks;
+  for (std::size_t i = 0; i < series->size(); ++i) {
+    const core::TargetSeries& t = (*series)[i];
+    std::string id = std::to_string(i + 1);
+    id.insert(0, 1, 'T');  // not "T" + ...: GCC 12 -Wrestrict false positive
+    tracks.push_back({id, t.time_s, t.measured, t.reference_m});
+  }
+  if (outliers) {
+    // T3 is associated with the wrong reference: another target's, 8 km away.
+    for (core::Vec3& r : tracks[2].reference_m) r += core::Vec3(6e3, 0.0, 5.3e3);
+    if (outlier_samples_t1 != nullptr) *outlier_samples_t1 = (*series)[0].outlier_samples;
+  }
+  return tracks;
+}
+
+v1::FitRequest ExtendedRequest(const std::vector<core::FitTrack>& tracks) {
+  v1::FitRequest r = ToRequest(tracks);
+  v1::FitOptions* o = r.mutable_options();
+  for (const auto p : {v1::RANGE_GAIN, v1::EPSILON, v1::RANGE_BIAS, v1::TAU, v1::BETA_A}) {
+    o->add_parameters(p);  // any order; the response lists them in Parameter order
+  }
+  o->set_solver(v1::LEVENBERG_MARQUARDT);
+  o->mutable_noise()->set_sigma_range_m(kPaperNoise.sigma_range_m);
+  o->mutable_noise()->set_sigma_sin_phi_b(kPaperNoise.sigma_sin_phi_b);
+  o->mutable_noise()->set_sigma_sin_phi_h(kPaperNoise.sigma_sin_phi_h);
+  return r;
+}
+
+core::ExtendedFitOptions CoreOptionsOf(const v1::FitRequest& r) {
+  core::ExtendedFitOptions o;
+  for (const int p : r.options().parameters()) o.parameters.push_back(core::Parameter(p - 1));
+  o.solver = core::Solver::kLevenbergMarquardt;
+  o.loss = r.options().loss() == v1::CAUCHY  ? core::Loss::kCauchy
+           : r.options().loss() == v1::HUBER ? core::Loss::kHuber
+                                             : core::Loss::kSquared;
+  o.loss_scale = r.options().loss_scale();
+  o.noise = kPaperNoise;
+  o.include_residuals = r.include_residuals();
+  return o;
+}
+
+TEST(ApiExtended, FitMatchesCore) {
+  const std::vector<core::FitTrack> tracks = ExtendedTracks(false, nullptr);
+  v1::FitRequest request = ExtendedRequest(tracks);
+  const auto response = Fit(request);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  const auto core_result = core::FitExtended(kNominal, tracks, CoreOptionsOf(request));
+  ASSERT_TRUE(core_result.ok()) << core_result.status().message();
+  const core::ExtendedFitSummary& s = *core_result;
+
+  const v1::Parameter order[] = {v1::EPSILON, v1::TAU, v1::BETA_A, v1::RANGE_BIAS, v1::RANGE_GAIN};
+  ASSERT_EQ(response->estimates_size(), 5);
+  for (int i = 0; i < 5; ++i) {
+    const v1::Estimate& e = response->estimates(i);
+    EXPECT_EQ(e.parameter(), order[i]) << i;
+    EXPECT_EQ(e.value(), s.value[order[i] - 1]) << i;  // core indices from 0
+    EXPECT_EQ(e.stddev(), s.stddev[order[i] - 1]) << i;
+    EXPECT_GT(e.stddev(), 0.0) << i;
+  }
+  ASSERT_EQ(response->correlation_size(), 25);
+  for (int i = 0; i < 5; ++i) {
+    for (int j = 0; j < 5; ++j) EXPECT_EQ(response->correlation(5 * i + j), s.correlation(i, j));
+    EXPECT_EQ(response->correlation(6 * i), 1.0);
+  }
+  // Range bias and gain are strongly (anti-)correlated over 35-75 km.
+  EXPECT_LT(response->correlation(5 * 3 + 4), -0.5);
+  ASSERT_EQ(response->warnings_size(), static_cast<int>(s.warnings.size()));
+  EXPECT_EQ(response->bias().epsilon_rad(), s.value[0]);
+  EXPECT_EQ(response->bias_stddev().beta_a_rad(), s.stddev[2]);
+  EXPECT_EQ(response->corrected().beta_a_rad(), s.corrected.beta_a_rad);
+  EXPECT_EQ(response->samples(), 800u);
+  EXPECT_EQ(response->termination(), s.termination);
+  EXPECT_EQ(response->message(), s.message);
+  EXPECT_EQ(response->condition_number(), s.condition_number);
+  EXPECT_EQ(response->rms_normalised_after(), s.rms_normalised_after);
+  EXPECT_NEAR(response->rms_normalised_after(), 1.0, 0.1);  // the noise model is the truth's
+  EXPECT_EQ(response->objective_m2(), 0.0);                 // measurement space has no J in m^2
+  EXPECT_EQ(response->outliers_size(), 0);                  // the squared loss flags nothing
+  ASSERT_EQ(response->tracks_size(), 4);
+  EXPECT_EQ(response->tracks(1).target_id(), "T2");
+  // The injected truth, within 5 standard deviations.
+  EXPECT_NEAR(response->estimates(3).value(), 40.0, 5.0 * response->estimates(3).stddev());
+  EXPECT_NEAR(response->estimates(4).value(), 300e-6, 5.0 * response->estimates(4).stddev());
+}
+
+TEST(ApiExtended, DefaultRequestHasExactlyThePaperFields) {
+  const auto response = Fit(ValidFitRequest());
+  ASSERT_TRUE(response.ok());
+  EXPECT_EQ(response->estimates_size(), 0);
+  EXPECT_EQ(response->correlation_size(), 0);
+  EXPECT_EQ(response->warnings_size(), 0);
+  EXPECT_EQ(response->outliers_size(), 0);
+  EXPECT_EQ(response->flagged_tracks_size(), 0);
+  EXPECT_EQ(response->loss_scale(), 0.0);
+  EXPECT_EQ(response->rms_normalised_after(), 0.0);
+
+  // Naming the paper's three angles takes the extended path, which gives the paper's fit exactly.
+  v1::FitRequest named = ValidFitRequest();
+  for (const auto p : {v1::EPSILON, v1::TAU, v1::BETA_A})
+    named.mutable_options()->add_parameters(p);
+  const auto extended = Fit(named);
+  ASSERT_TRUE(extended.ok()) << extended.error().message;
+  EXPECT_EQ(extended->bias().SerializeAsString(), response->bias().SerializeAsString());
+  ASSERT_EQ(extended->estimates_size(), 3);
+  EXPECT_EQ(extended->estimates(2).value(), response->bias().beta_a_rad());
+  EXPECT_EQ(extended->correlation_size(), 9);
+}
+
+TEST(ApiExtended, OutliersAndWrongTracksAreNamed) {
+  std::vector<int> injected_t1;
+  const std::vector<core::FitTrack> tracks = ExtendedTracks(true, &injected_t1);
+  ASSERT_FALSE(injected_t1.empty());
+  v1::FitRequest request = ExtendedRequest(tracks);
+  request.mutable_options()->set_loss(v1::CAUCHY);  // scale picked from the data
+  const auto response = Fit(request);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  EXPECT_GT(response->loss_scale(), 0.0);
+
+  ASSERT_EQ(response->flagged_tracks_size(), 1);
+  EXPECT_EQ(response->flagged_tracks(0).target_id(), "T3");
+  EXPECT_GT(response->flagged_tracks(0).outlier_fraction(), 0.5);
+
+  std::vector<int> found_t1;
+  for (const v1::Outlier& o : response->outliers()) {
+    const auto& track = tracks[o.target_id()[1] - '1'];
+    ASSERT_EQ(track.target_id, o.target_id());
+    ASSERT_LT(o.sample(), track.time_s.size());
+    EXPECT_EQ(o.time_s(), track.time_s[o.sample()]);
+    EXPECT_LT(o.weight(), 0.5);
+    if (o.target_id() == "T1") found_t1.push_back(static_cast<int>(o.sample()));
+  }
+  // Every injected outlier of T1 is reported (5 km is 50 sigma), and not many clean samples.
+  for (const int k : injected_t1) {
+    EXPECT_NE(std::find(found_t1.begin(), found_t1.end(), k), found_t1.end()) << "sample " << k;
+  }
+  EXPECT_LE(found_t1.size(), injected_t1.size() + 2);
+  // The wrong track does not drag the estimate: the range bias within 5 standard deviations.
+  EXPECT_NEAR(response->estimates(3).value(), 40.0, 5.0 * response->estimates(3).stddev());
+}
+
+TEST(ApiExtended, SimulateReportsEveryEstimatedParameter) {
+  v1::SimulateRequest request = SmallSimulateRequest();
+  request.set_include_tracks(false);
+  request.set_true_range_bias_m(40.0);
+  request.mutable_fit()->set_input(v1::RAW);
+  request.mutable_fit()->set_solver(v1::LEVENBERG_MARQUARDT);
+  for (const auto p : {v1::TAU, v1::BETA_A, v1::EPSILON, v1::RANGE_BIAS}) {
+    request.mutable_fit()->add_parameters(p);
+  }
+  *request.mutable_fit()->mutable_noise() = request.noise();
+  const auto response = Simulate(request);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+
+  core::Scenario scenario = ScenarioOf(request);
+  scenario.sensor_bias.range_bias_m = 40.0;
+  scenario.targets = core::DrawTargets(4, scenario.nominal, 10.0, 1);
+  core::MonteCarloOptions options;
+  options.runs = 3;
+  options.report_times_s = {5.0, 10.0};
+  options.source = core::TrackSource::kRaw;
+  core::ExtendedFitOptions fit;
+  fit.parameters = {core::Parameter::kTau, core::Parameter::kBetaA, core::Parameter::kEpsilon,
+                    core::Parameter::kRangeBias};
+  fit.solver = core::Solver::kLevenbergMarquardt;
+  fit.noise = kPaperNoise;
+  options.extended_fit = fit;
+  const auto expected = core::RunMonteCarlo(scenario, options);
+  ASSERT_TRUE(expected.ok()) << expected.status().message();
+
+  ASSERT_EQ(response->rms_vs_time_size(), 2);
+  for (int r = 0; r < 2; ++r) {
+    const v1::RmsPoint& got = response->rms_vs_time(r);
+    const core::RmsPoint& want = expected->rms_vs_time[r];
+    ExpectSameBias(got.rms_error(), want.rms_error, "rms_error");
+    ExpectSameBias(got.crlb_stddev(), want.crlb_stddev, "crlb_stddev");
+    ASSERT_EQ(got.parameters_size(), 4);
+    const v1::Parameter order[] = {v1::EPSILON, v1::TAU, v1::BETA_A, v1::RANGE_BIAS};
+    for (int i = 0; i < 4; ++i) {
+      const v1::ParameterStatistics& p = got.parameters(i);
+      EXPECT_EQ(p.parameter(), order[i]);
+      EXPECT_EQ(p.rms_error(), want.parameters[i].rms_error);
+      EXPECT_EQ(p.mean_error(), want.parameters[i].mean_error);
+      EXPECT_EQ(p.crlb_stddev(), want.parameters[i].crlb_stddev);
+      EXPECT_EQ(p.efficiency(), p.crlb_stddev() / p.rms_error());
+    }
+    EXPECT_EQ(got.parameters(1).rms_error(), got.rms_error().tau_rad());
+  }
+  // The paper's request has no per-parameter statistics.
+  const auto paper = Simulate(SmallSimulateRequest());
+  ASSERT_TRUE(paper.ok());
+  EXPECT_EQ(paper->rms_vs_time(0).parameters_size(), 0);
 }
 
 TEST(ApiConversion, SimulateMatchesCore) {

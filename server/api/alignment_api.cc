@@ -10,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "radalign/core/bias_model.h"
+#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
@@ -112,6 +114,8 @@ MaybeError CheckParameters(std::string_view path,
     const int p = parameters.Get(i);
     const std::string item = Indexed(path, static_cast<std::size_t>(i));
     if (!v1::Parameter_IsValid(p)) return Invalid(item, "unknown value " + std::to_string(p));
+    if (p == v1::PARAMETER_UNSPECIFIED)
+      return Invalid(item, "PARAMETER_UNSPECIFIED is not a parameter");
     if (first_at[p] != kNotSeen) {
       return Invalid(item, v1::Parameter_Name(p) + " repeated (first at " +
                                Indexed(path, static_cast<std::size_t>(first_at[p])) + ")");
@@ -119,6 +123,26 @@ MaybeError CheckParameters(std::string_view path,
     first_at[p] = i;
   }
   return std::nullopt;
+}
+
+// The paper's fit is the default; anything of the extended model takes the extended fit.
+bool WantsExtendedFit(const v1::FitOptions& o) {
+  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
+         o.loss() != v1::SQUARED || o.has_noise();
+}
+
+// The options under which the extended fit is the paper's (extended_fit.h): the three angles,
+// squared loss, no noise model, Nelder-Mead or the closed form.
+bool IsPaperFit(const v1::FitOptions& o) {
+  if (o.parameters_size() > 0) {
+    bool angle[3] = {false, false, false};
+    for (const int p : o.parameters()) {
+      if (p > v1::BETA_A) return false;
+      angle[p - v1::EPSILON] = true;
+    }
+    if (!(angle[0] && angle[1] && angle[2])) return false;
+  }
+  return o.solver() != v1::LEVENBERG_MARQUARDT && o.loss() == v1::SQUARED && !o.has_noise();
 }
 
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
@@ -152,6 +176,18 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
                                    Num(o.loss_scale()));
   }
   if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
+  // The extended solvers scale their own steps; these two are in radians of the paper's angles.
+  if (!IsPaperFit(o)) {
+    for (const auto& [name, value] :
+         {std::pair<std::string_view, double>{"initial_step_rad", o.initial_step_rad()},
+          {"x_tolerance_rad", o.x_tolerance_rad()}}) {
+      if (value != 0.0) {
+        return Invalid(Field(path, name),
+                       "steers the paper's Nelder-Mead only (EPSILON, TAU, BETA_A, squared loss, "
+                       "no noise); the extended solvers scale their own steps");
+      }
+    }
+  }
   return std::nullopt;
 }
 
@@ -252,13 +288,69 @@ core::AngleBias ToCore(const v1::Bias& b) {
 
 core::Vec3 ToCore(const v1::SiteVector& v) { return core::Vec3(v.north(), v.up(), v.east()); }
 
+// The schema's enum numbers are core's Parameter indices plus one (zero is unspecified).
+static_assert(v1::EPSILON == core::Index(core::Parameter::kEpsilon) + 1);
+static_assert(v1::TAU == core::Index(core::Parameter::kTau) + 1);
+static_assert(v1::BETA_A == core::Index(core::Parameter::kBetaA) + 1);
+static_assert(v1::EPSILON_A == core::Index(core::Parameter::kEpsilonA) + 1);
+static_assert(v1::RANGE_BIAS == core::Index(core::Parameter::kRangeBias) + 1);
+static_assert(v1::RANGE_GAIN == core::Index(core::Parameter::kRangeGain) + 1);
+static_assert(v1::TIME_BIAS == core::Index(core::Parameter::kTimeBias) + 1);
+static_assert(v1::SITE_NORTH == core::Index(core::Parameter::kSiteNorth) + 1);
+static_assert(v1::SITE_UP == core::Index(core::Parameter::kSiteUp) + 1);
+static_assert(v1::SITE_EAST == core::Index(core::Parameter::kSiteEast) + 1);
+static_assert(v1::Parameter_ARRAYSIZE == core::kParameterCount + 1);
+
+core::Parameter ToCore(v1::Parameter p) { return static_cast<core::Parameter>(p - 1); }
+v1::Parameter ToProto(core::Parameter p) { return static_cast<v1::Parameter>(core::Index(p) + 1); }
+
+core::Solver ToCore(v1::Solver s) {
+  switch (s) {
+    case v1::CLOSED_FORM:
+      return core::Solver::kClosedForm;
+    case v1::LEVENBERG_MARQUARDT:
+      return core::Solver::kLevenbergMarquardt;
+    default:
+      return core::Solver::kNelderMead;
+  }
+}
+
+core::Loss ToCore(v1::Loss l) {
+  switch (l) {
+    case v1::HUBER:
+      return core::Loss::kHuber;
+    case v1::CAUCHY:
+      return core::Loss::kCauchy;
+    default:
+      return core::Loss::kSquared;
+  }
+}
+
+core::MeasurementNoise ToCore(const v1::NoiseModel& n) {
+  return {.sigma_range_m = n.sigma_range_m(),
+          .sigma_sin_phi_b = n.sigma_sin_phi_b(),
+          .sigma_sin_phi_h = n.sigma_sin_phi_h()};
+}
+
 core::FitOptions ToCore(const v1::FitOptions& o) {
   core::FitOptions out;  // its member defaults are the documented defaults of the zero fields
-  out.solver =
-      o.solver() == v1::CLOSED_FORM ? core::Solver::kClosedForm : core::Solver::kNelderMead;
+  out.solver = ToCore(o.solver());
   if (o.initial_step_rad() > 0.0) out.initial_step_rad = o.initial_step_rad();
   if (o.x_tolerance_rad() > 0.0) out.x_tolerance_rad = o.x_tolerance_rad();
   if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  return out;
+}
+
+core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_residuals) {
+  core::ExtendedFitOptions out;  // member defaults are the documented defaults
+  for (const int p : o.parameters()) out.parameters.push_back(ToCore(v1::Parameter(p)));
+  out.solver = ToCore(o.solver());
+  out.loss = ToCore(o.loss());
+  out.loss_scale = o.loss_scale();  // 0: picked from the data
+  if (o.has_noise()) out.noise = ToCore(o.noise());
+  out.paper_fit = ToCore(o);  // when the set and options are the paper's, its fit runs
+  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  out.include_residuals = include_residuals;
   return out;
 }
 
@@ -311,6 +403,18 @@ void ToProto(const core::FitTrack& t, v1::Track* out) {
   }
 }
 
+void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
+  track->set_target_id(t.target_id);
+  track->set_samples(static_cast<std::uint32_t>(t.samples));
+  track->set_rms_before_m(t.rms_before_m);
+  track->set_rms_after_m(t.rms_after_m);
+  for (const auto& r : t.residual_m) {
+    track->add_residual_north_m(r[0]);
+    track->add_residual_up_m(r[1]);
+    track->add_residual_east_m(r[2]);
+  }
+}
+
 v1::FitResponse ToProto(const core::FitSummary& s) {
   v1::FitResponse out;
   ToProto(s.solution.bias, out.mutable_bias());
@@ -324,18 +428,54 @@ v1::FitResponse ToProto(const core::FitSummary& s) {
   out.set_message(s.message);
   out.set_condition_number(s.solution.condition_number);
   out.set_objective_m2(s.solution.objective_m2);
-  for (const auto& t : s.tracks) {
-    auto* track = out.add_tracks();
-    track->set_target_id(t.target_id);
-    track->set_samples(static_cast<std::uint32_t>(t.samples));
-    track->set_rms_before_m(t.rms_before_m);
-    track->set_rms_after_m(t.rms_after_m);
-    for (const auto& r : t.residual_m) {
-      track->add_residual_north_m(r[0]);
-      track->add_residual_up_m(r[1]);
-      track->add_residual_east_m(r[2]);
-    }
+  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  return out;
+}
+
+// The extended fit's summary; the paper's fields keep their meaning (the angles among the
+// estimates, zero for an angle that is held).
+v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
+                        const std::vector<core::FitTrack>& tracks) {
+  v1::FitResponse out;
+  ToProto(core::AngleBias(s.value.head<3>()), out.mutable_bias());
+  ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
+  ToProto(s.corrected, out.mutable_corrected());
+  out.set_rms_before_m(s.rms_before_m);
+  out.set_rms_after_m(s.rms_after_m);
+  out.set_samples(static_cast<std::uint32_t>(s.samples));
+  out.set_evaluations(static_cast<std::uint32_t>(s.evaluations));
+  out.set_termination(s.termination);
+  out.set_message(s.message);
+  out.set_condition_number(s.condition_number);
+  if (!s.measurement_space) out.set_objective_m2(s.cost_after);
+  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  for (const core::Parameter p : s.parameters) {
+    v1::Estimate* e = out.add_estimates();
+    e->set_parameter(ToProto(p));
+    e->set_value(s.value[core::Index(p)]);
+    e->set_stddev(s.stddev[core::Index(p)]);
   }
+  for (Eigen::Index i = 0; i < s.correlation.rows(); ++i) {
+    for (Eigen::Index j = 0; j < s.correlation.cols(); ++j)
+      out.add_correlation(s.correlation(i, j));
+  }
+  for (const auto& w : s.warnings) out.add_warnings(w);
+  for (const auto& o : s.outliers) {
+    const core::FitTrack& track = tracks[static_cast<std::size_t>(o.track)];
+    v1::Outlier* outlier = out.add_outliers();
+    outlier->set_target_id(track.target_id);
+    outlier->set_sample(static_cast<std::uint32_t>(o.sample));
+    outlier->set_time_s(track.time_s[static_cast<std::size_t>(o.sample)]);
+    outlier->set_weight(o.weight);
+  }
+  for (const auto& f : s.flagged_tracks) {
+    v1::FlaggedTrack* flagged = out.add_flagged_tracks();
+    flagged->set_target_id(f.target_id);
+    flagged->set_outlier_fraction(f.outlier_fraction);
+    flagged->set_rms_after_m(f.rms_after_m);
+  }
+  out.set_loss_scale(s.loss_scale);
+  if (s.measurement_space) out.set_rms_normalised_after(s.rms_normalised_after);
   return out;
 }
 
@@ -380,20 +520,6 @@ SimulateSettings Settings(const v1::SimulateRequest& r) {
   }
   if (r.monte_carlo_runs() > 0) s.runs = r.monte_carlo_runs();
   return s;
-}
-
-// The paper's fit is the default; anything of the extended model takes the extended fit.
-bool WantsExtendedFit(const v1::FitOptions& o) {
-  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
-         o.loss() != v1::SQUARED || o.has_noise();
-}
-
-MaybeError CheckExtendedFitAvailable(std::string_view path, const v1::FitOptions& o) {
-  if (!WantsExtendedFit(o)) return std::nullopt;
-  return Error{ErrorCode::kUnimplemented,
-               std::string(path) +
-                   ": the extended model (parameters, LEVENBERG_MARQUARDT, loss, noise) is not "
-                   "available in this build yet"};
 }
 
 core::TrackSource Source(const v1::SimulateRequest& r) {
@@ -528,13 +654,17 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = ValidateFitRequest(request, limits)) return *std::move(error);
-  if (auto error = CheckExtendedFitAvailable("options", request.options())) {
-    return *std::move(error);
-  }
   return Guarded([&]() -> Result<v1::FitResponse> {
     std::vector<core::FitTrack> tracks;
     tracks.reserve(request.tracks_size());
     for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
+    if (WantsExtendedFit(request.options())) {
+      auto summary =
+          core::FitExtended(ToCore(request.nominal()), tracks,
+                            ToCoreExtended(request.options(), request.include_residuals()));
+      if (!summary.ok()) return FromCore(summary.status());
+      return ToProto(*summary, tracks);
+    }
     auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
                                       request.include_residuals());
     if (!summary.ok()) return FromCore(summary.status());
@@ -545,7 +675,6 @@ Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits)
 Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
                                       const SimulateControl& control, const Limits& limits) {
   if (auto error = ValidateSimulateRequest(request, limits)) return *std::move(error);
-  if (auto error = CheckExtendedFitAvailable("fit", request.fit())) return *std::move(error);
   return Guarded([&]() -> Result<v1::SimulateResponse> {
     const SimulateSettings settings = Settings(request);
 
@@ -593,6 +722,8 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
       options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
     }
     options.fit = ToCore(request.fit());
+    if (WantsExtendedFit(request.fit()))
+      options.extended_fit = ToCoreExtended(request.fit(), false);
     options.threads = control.threads;
     options.cancel = control.cancel;
     options.progress = control.progress;
@@ -613,6 +744,14 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
       ToProto(p.mean_error, point->mutable_mean_error());
       ToProto(p.crlb_stddev, point->mutable_crlb_stddev());
       point->set_samples(static_cast<std::uint32_t>(p.samples));
+      for (const auto& e : p.parameters) {
+        v1::ParameterStatistics* stats = point->add_parameters();
+        stats->set_parameter(ToProto(e.parameter));
+        stats->set_rms_error(e.rms_error);
+        stats->set_mean_error(e.mean_error);
+        stats->set_crlb_stddev(e.crlb_stddev);
+        stats->set_efficiency(e.efficiency);
+      }
     }
     const core::FirstRun& first = result->first_run;
     if (request.include_tracks()) {

@@ -45,11 +45,16 @@ std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Lim
 std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                                              const Limits& limits = {});
 
-// The alignment fit of eq. 8 over the request's tracks.
+// The alignment fit of eq. 8 over the request's tracks. Options of the extended model
+// (parameters, LEVENBERG_MARQUARDT, a robust loss, a noise model) take core's FitExtended and fill
+// estimates (in Parameter order), correlation, warnings, outliers and flagged tracks; the default
+// request gives exactly the paper's response, without those fields.
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits = {});
 
 // Simulate -> track -> fit over Monte Carlo runs (paper Fig. 4), with run 0 in full (Fig. 3) and as
-// a ready-made FitRequest.
+// a ready-made FitRequest. The injected truth (true_range_bias_m, ..., outlier_fraction) reaches
+// the scenario; with an extended fit every RmsPoint lists each estimated parameter's RMS, mean
+// error, CRLB and efficiency.
 Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
                                       const SimulateControl& control = {},
                                       const Limits& limits = {});
