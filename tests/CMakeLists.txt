@@ -3,12 +3,18 @@ include(GoogleTest)
 # The shared vectors live beside the checkout (../shared/vectors); CI lays them out the same way.
 set(RADALIGN_VECTORS_DIR "${PROJECT_SOURCE_DIR}/../shared/vectors" CACHE PATH "Shared test vectors")
 
+# radalign_add_test(name [LABEL label] sources...): a label marks long suites (ctest -LE label).
 function(radalign_add_test name)
-  add_executable(${name} ${ARGN})
+  cmake_parse_arguments(ARG "" "LABEL" "" ${ARGN})
+  add_executable(${name} ${ARG_UNPARSED_ARGUMENTS})
   target_link_libraries(${name} PRIVATE radalign::core protobuf::libprotobuf GTest::gtest_main
                                         radalign::warnings)
   target_compile_definitions(${name} PRIVATE RADALIGN_VECTORS_DIR="${RADALIGN_VECTORS_DIR}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  if(ARG_LABEL)
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${ARG_LABEL})
+  else()
+    gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60)
+  endif()
 endfunction()
 
 radalign_add_test(frames_test frames_test.cc)
@@ -18,6 +24,8 @@ radalign_add_test(crlb_test crlb_test.cc)
 radalign_add_test(extended_fit_test extended_fit_test.cc)
 radalign_add_test(tracker_test tracker_test.cc)
 radalign_add_test(monte_carlo_test monte_carlo_test.cc)
+# Monte Carlo efficiency and robustness of the extended model: about a minute on two cores.
+radalign_add_test(efficiency_test LABEL acceptance efficiency_test.cc)
 
 # The API layer (server/api) and the `radalign` command line.
 radalign_add_test(api_test api_test.cc)
