@@ -281,6 +281,80 @@ class CliTest(unittest.TestCase):
         self.assert_bad_input(run("simulate", "--local", "--runs", "1000000", "--paper"),
                               "monte_carlo_runs")
 
+    # --- extended model -----------------------------------------------------------------------
+
+    def extended_simulate_request(self):
+        """Raw plots of the paper's preset for 10 s, a sensor with range bias and gain, and an
+        ML fit of the angles, range bias and range gain."""
+        request = json.loads(run("simulate", "--paper", "--runs", "3", "--print-request").stdout)
+        request.update(durationS=10, reportTimesS=[10], includeTracks=False,
+                       trueRangeBiasM=40, trueRangeGain=3e-4)
+        request["fit"] = {"input": "RAW", "solver": "LEVENBERG_MARQUARDT",
+                          "parameters": ["EPSILON", "TAU", "BETA_A", "RANGE_BIAS", "RANGE_GAIN"],
+                          "noise": request["noise"]}
+        return request
+
+    def test_extended_fit_table_shows_estimates_in_human_units(self):
+        simulated = run("simulate", "--local", self.write("sim.json", self.extended_simulate_request()))
+        self.assertEqual(simulated.returncode, 0, simulated.stderr)
+        fit_request = json.loads(simulated.stdout)["fitRequest"]
+        self.assertEqual(fit_request["options"]["parameters"][3], "RANGE_BIAS")
+        path = self.write("fit.json", fit_request)
+
+        response = json.loads(run("fit", "--local", path).stdout)
+        names = [e["parameter"] for e in response["estimates"]]
+        self.assertEqual(names, ["EPSILON", "TAU", "BETA_A", "RANGE_BIAS", "RANGE_GAIN"])
+        self.assertEqual(len(response["correlation"]), 25)
+        by_name = {e["parameter"]: e for e in response["estimates"]}
+
+        table = run("fit", "--local", "--format", "table", path)
+        self.assertEqual(table.returncode, 0, table.stderr)
+        rows = {line.split()[0]: line.split() for line in table.stdout.splitlines()
+                if line.split() and line.split()[-1] in ("arcsec", "m", "ppm", "ms")}
+        # value ± stddev unit: arcseconds for angles, metres, parts per million for the gain.
+        self.assertEqual(rows["BETA_A"][-1], "arcsec")
+        self.assertAlmostEqual(float(rows["BETA_A"][1]),
+                               by_name["BETA_A"]["value"] * ARCSEC_PER_RAD, places=3)
+        self.assertEqual(rows["RANGE_BIAS"][-1], "m")
+        self.assertAlmostEqual(float(rows["RANGE_BIAS"][1]), by_name["RANGE_BIAS"]["value"],
+                               places=3)
+        self.assertEqual(rows["RANGE_GAIN"][-1], "ppm")
+        self.assertAlmostEqual(float(rows["RANGE_GAIN"][3]),
+                               by_name["RANGE_GAIN"]["stddev"] * 1e6, places=3)
+        self.assertIn("Correlation:", table.stdout)
+        self.assertIn("Corrected orientation [deg]", table.stdout)
+
+    def test_simulate_table_shows_every_parameters_efficiency(self):
+        path = self.write("sim.json", self.extended_simulate_request())
+        response = json.loads(run("simulate", "--local", path).stdout)
+        stats = response["rmsVsTime"][0]["parameters"]
+        self.assertEqual([p["parameter"] for p in stats],
+                         ["EPSILON", "TAU", "BETA_A", "RANGE_BIAS", "RANGE_GAIN"])
+        for p in stats:
+            self.assertAlmostEqual(p["efficiency"], p["crlbStddev"] / p["rmsError"])
+
+        table = run("simulate", "--local", "--format", "table", path)
+        self.assertEqual(table.returncode, 0, table.stderr)
+        self.assertIn("Injected: epsilon_a 0.000\", range bias 40.000 m, range gain 300.000 ppm",
+                      table.stdout)
+        self.assertIn("efficiency", table.stdout)
+        rows = [line.split() for line in table.stdout.splitlines()
+                if len(line.split()) == 7 and line.split()[1] in ("RANGE_GAIN", "TAU")]
+        self.assertEqual(len(rows), 2)
+        gain = rows[1] if rows[1][1] == "RANGE_GAIN" else rows[0]
+        self.assertEqual(gain[-1], "ppm")
+        self.assertAlmostEqual(float(gain[5]), stats[4]["efficiency"], places=3)
+
+    def test_bad_extended_fields_exit_2(self):
+        request = self.extended_simulate_request()
+        request["fit"]["parameters"].append("TAU")
+        self.assert_bad_input(run("simulate", "--local", self.write("sim.json", request)),
+                              "fit.parameters[5]: TAU repeated")
+        request = self.extended_simulate_request()
+        request["outlierFraction"] = 1.5
+        self.assert_bad_input(run("simulate", "--local", self.write("sim.json", request)),
+                              "outlier_fraction: must lie in [0, 1)")
+
 
 def main():
     global BINARY, VECTORS_DIR
