@@ -7,6 +7,8 @@
 #include <string>
 #include <utility>
 
+#include "radalign/core/extended_fit.h"
+
 namespace radalign::core {
 namespace {
 
@@ -187,6 +189,22 @@ TEST(Scenario, NoiselessInjectedTruthSatisfiesTheModelEquations) {
                   (t.truth[k + 1].sin_phi_b - t.truth[k - 1].sin_phi_b) / (2 * dt), 1e-9);
       EXPECT_NEAR(r.sin_phi_h_rate_per_s,
                   (t.truth[k + 1].sin_phi_h - t.truth[k - 1].sin_phi_h) / (2 * dt), 1e-9);
+    }
+  }
+}
+
+// The simulation and the extended fit share one convention: core's MeasureWithBias.
+TEST(Scenario, InjectedTruthIsTheExtendedFitsMeasurementModel) {
+  const Scenario s = ExtendedScenario();
+  const auto series = SimulateMeasurements(s, nullptr);
+  ASSERT_TRUE(series.ok()) << series.status().message();
+  const FullBias truth = TrueFullBias(s);
+  for (const TargetSeries& t : *series) {
+    for (std::size_t k = 0; k < t.time_s.size(); k += 13) {
+      const Biconic model = MeasureWithBias(s.nominal, truth, t.truth_site_m[k]);
+      EXPECT_NEAR(t.truth[k].range_m, model.range_m, 1e-7);
+      EXPECT_NEAR(t.truth[k].sin_phi_b, model.sin_phi_b, 1e-14);
+      EXPECT_NEAR(t.truth[k].sin_phi_h, model.sin_phi_h, 1e-14);
     }
   }
 }
