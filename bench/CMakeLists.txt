@@ -24,7 +24,8 @@ endif()
 
 # The stages of one Fit request in-process (decode, validate, fit, encode), for "Service load".
 add_executable(radalign_bench_api bench_api.cc)
-target_compile_definitions(radalign_bench_api
-                           PRIVATE RADALIGN_VECTORS_DIR="${PROJECT_SOURCE_DIR}/../shared/vectors")
+# The same cache entry as the tests' (tests/CMakeLists.txt), so one -D moves both.
+set(RADALIGN_VECTORS_DIR "${PROJECT_SOURCE_DIR}/../shared/vectors" CACHE PATH "Shared test vectors")
+target_compile_definitions(radalign_bench_api PRIVATE RADALIGN_VECTORS_DIR="${RADALIGN_VECTORS_DIR}")
 target_link_libraries(radalign_bench_api PRIVATE radalign::api radalign::core
                                                  benchmark::benchmark radalign::warnings)
