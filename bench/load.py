@@ -445,7 +445,9 @@ def span(values):
 def fmt_us(us):
     if us is None or math.isnan(us):
         return "–"
-    return f"{us / 1000:.3g} ms" if us >= 1000 else f"{us:.3g} µs"
+    if abs(us) >= 1e6:
+        return f"{us / 1e6:.3g} s"
+    return f"{us / 1000:.3g} ms" if abs(us) >= 1000 else f"{us:.3g} µs"
 
 
 def rate(r):
@@ -562,7 +564,15 @@ def main():
     parser.add_argument("--no-peer", action="store_true")
     parser.add_argument("--label", default="",
                         help="what the server binary is, for the report (e.g. a patched build)")
+    parser.add_argument("--report", type=pathlib.Path,
+                        help="print the tables of an earlier run's results.json and exit")
     args = parser.parse_args()
+    if args.report:
+        recorded = json.loads(args.report.read_text())
+        print(f"{recorded['started']}, {recorded['server']}, load average at the start "
+              f"{recorded['load_at_start']}\n")
+        print(markdown(recorded["results"], recorded["answers"], args))
+        return 0
 
     server_bin = args.server or args.build / "server/radalign-server"
     if not server_bin.is_file():
