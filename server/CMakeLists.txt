@@ -10,4 +10,4 @@ target_include_directories(radalign_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_features(radalign_api PUBLIC cxx_std_20)
 target_link_libraries(radalign_api
   PUBLIC radalign::proto
-  PRIVATE radalign::core radalign::warnings)
+  PRIVATE radalign::core simdjson::simdjson radalign::warnings)

@@ -1,64 +1,1061 @@
 #include "api/json.h"
 
+#include <google/protobuf/descriptor.h>
+#include <google/protobuf/reflection.h>
+#include <google/protobuf/stubs/strutil.h>
 #include <google/protobuf/util/json_util.h>
+#include <locale.h>
+#include <simdjson.h>
 
+#include <algorithm>
+#include <charconv>
+#include <clocale>
+#include <cmath>
+#include <cstdint>
+#include <cstdlib>
+#include <limits>
+#include <memory>
+#include <stdexcept>
 #include <string>
+#include <string_view>
+#include <vector>
+
+#include "api/well_known_json.h"
 
 namespace radalign::api {
 namespace {
 
-// protobuf 3.21 reports a field as "(tracks[0].range_m[2]): reason" or, for an unknown field,
-// "(tracks[1]) bogus: Cannot find field."; syntax errors span three lines (reason, an excerpt of
-// the input and a caret under the offending character). Callers want one line in the
-// "path: reason" form that the validation messages use, so rewrite those shapes and keep the rest.
-std::string OneLine(std::string_view raw) {
-  std::string text(raw);
-  while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
+namespace od = simdjson::ondemand;
+using google::protobuf::Descriptor;
+using google::protobuf::EnumDescriptor;
+using google::protobuf::FieldDescriptor;
+using google::protobuf::Message;
+using google::protobuf::Reflection;
 
-  const auto first_newline = text.find('\n');
-  if (first_newline != std::string::npos) {
-    // Syntax error: "reason\nexcerpt\n   ^". Quote the excerpt up to and including the caret.
-    std::string reason = text.substr(0, first_newline);
-    std::string rest = text.substr(first_newline + 1);
-    const auto second_newline = rest.find('\n');
-    std::string excerpt = rest.substr(0, second_newline);
-    if (second_newline != std::string::npos) {
-      const auto caret = rest.find('^', second_newline + 1);
-      if (caret != std::string::npos) {
-        const auto column = caret - second_newline - 1;
-        if (column < excerpt.size()) excerpt.resize(column + 1);
+// protobuf 3.21 refuses a document with more than 100 nested objects (json_stream_parser.cc,
+// kDefaultMaxRecursionDepth); the root object is depth 1 and arrays do not count.
+constexpr int kMaxObjectDepth = 100;
+// Documents up to this size reuse a parser per thread; larger ones get their own, so a thread does
+// not keep the ~5 bytes of index per input byte of the largest request it ever saw.
+constexpr std::size_t kReusedParserMax_bytes = std::size_t{1} << 20;
+// How much of an offending value an error message quotes.
+constexpr std::size_t kQuoteMax_chars = 40;
+
+bool IsValueMessage(const FieldDescriptor* field) {
+  return field->cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE &&
+         field->message_type()->full_name() == "google.protobuf.Value";
+}
+bool IsNullValueEnum(const FieldDescriptor* field) {
+  return field->cpp_type() == FieldDescriptor::CPPTYPE_ENUM &&
+         field->enum_type()->full_name() == "google.protobuf.NullValue";
+}
+
+// Both names of the mapping: the lowerCamelCase json_name and the proto field name.
+const FieldDescriptor* FindField(const Descriptor* type, std::string_view key) {
+  for (int i = 0; i < type->field_count(); ++i) {
+    const FieldDescriptor* field = type->field(i);
+    if (field->json_name() == key || field->name() == key) return field;
+  }
+  return nullptr;
+}
+
+std::string_view TrimSpaces(std::string_view token) {
+  while (!token.empty() && (token.back() == ' ' || token.back() == '\t' || token.back() == '\n' ||
+                            token.back() == '\r')) {
+    token.remove_suffix(1);
+  }
+  return token;
+}
+
+// Quotes `text` for an error message, shortened (at a UTF-8 character boundary) and with control
+// characters escaped.
+std::string Quote(std::string_view text) {
+  std::size_t length = std::min(text.size(), kQuoteMax_chars);
+  while (length < text.size() && length > 0 && (text[length] & 0xc0) == 0x80) --length;
+  std::string out = "\"";
+  for (const char ch : text.substr(0, length)) {
+    const unsigned char c = static_cast<unsigned char>(ch);
+    if (c == '"' || c == '\\') {
+      out += '\\';
+      out += ch;
+    } else if (c < 0x20) {
+      static constexpr char kHex[] = "0123456789abcdef";
+      out += "\\u00";
+      out += kHex[c >> 4];
+      out += kHex[c & 15];
+    } else {
+      out += ch;
+    }
+  }
+  if (length < text.size()) out += "...";
+  return out + "\"";
+}
+
+// RFC 8259's number: -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?
+bool IsJsonNumber(std::string_view s) {
+  std::size_t i = 0;
+  const auto digits = [&] {
+    const std::size_t start = i;
+    while (i < s.size() && s[i] >= '0' && s[i] <= '9') ++i;
+    return i > start;
+  };
+  if (i < s.size() && s[i] == '-') ++i;
+  if (i < s.size() && s[i] == '0') {
+    ++i;
+  } else if (!digits()) {
+    return false;
+  }
+  if (i < s.size() && s[i] == '.') {
+    ++i;
+    if (!digits()) return false;
+  }
+  if (i < s.size() && (s[i] == 'e' || s[i] == 'E')) {
+    ++i;
+    if (i < s.size() && (s[i] == '+' || s[i] == '-')) ++i;
+    if (!digits()) return false;
+  }
+  return i == s.size();
+}
+
+// C strtod in the "C" locale, whatever the process's locale.
+double StrtodC(const char* text, char** end) {
+  static const locale_t c_locale = newlocale(LC_ALL_MASK, "C", locale_t{});
+  return strtod_l(text, end, c_locale);
+}
+
+// A numeric string in a double or float field, read as protobuf 3.21 reads it (DataPiece::ToDouble,
+// safe_strtod): no space at either end, then C strtod over the whole string up to a NUL, trailing
+// whitespace allowed, the result finite. "NaN", "Infinity" and "-Infinity" are handled before this.
+bool StringToDouble(std::string_view text, double* out) {
+  if (text.empty() || text.front() == ' ' || text.back() == ' ') return false;
+  const std::string copy(text);
+  char* end = nullptr;
+  const double value = StrtodC(copy.c_str(), &end);
+  if (end == copy.c_str()) return false;
+  while (*end == ' ' || (*end >= '\t' && *end <= '\r')) ++end;
+  if (*end != '\0' || !std::isfinite(value)) return false;
+  *out = value;
+  return true;
+}
+
+// A decimal integer string as protobuf 3.21 reads one (safe_strto32 and friends): an optional sign
+// (unsigned types refuse '-'), then digits only.
+template <class T>
+bool StringToInteger(std::string_view text, T* out) {
+  bool negative = false;
+  if (!text.empty() && (text.front() == '+' || text.front() == '-')) {
+    negative = text.front() == '-';
+    text.remove_prefix(1);
+  }
+  if (text.empty() || (negative && std::is_unsigned_v<T>)) return false;
+  for (const char c : text) {
+    if (c < '0' || c > '9') return false;
+  }
+  std::uint64_t magnitude = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), magnitude);
+  if (ec != std::errc() || end != text.data() + text.size()) return false;
+  if (negative) {
+    const std::uint64_t limit = std::uint64_t{1} << 63;
+    if (magnitude > limit) return false;
+    const std::int64_t value = magnitude == limit ? std::numeric_limits<std::int64_t>::min()
+                                                  : -static_cast<std::int64_t>(magnitude);
+    if (value < static_cast<std::int64_t>(std::numeric_limits<T>::min())) return false;
+    *out = static_cast<T>(value);
+    return true;
+  }
+  if (magnitude > static_cast<std::uint64_t>(std::numeric_limits<T>::max())) return false;
+  *out = static_cast<T>(magnitude);
+  return true;
+}
+
+// A JSON number as the tokenizer saw it: an integer that fits 64 bits, or a double.
+struct Number {
+  enum class Kind { kInt64, kUint64, kDouble } kind = Kind::kDouble;
+  std::int64_t i = 0;
+  std::uint64_t u = 0;
+  double d = 0;
+  std::string_view text;
+};
+
+std::string_view CppTypeName(FieldDescriptor::CppType type) {
+  switch (type) {
+    case FieldDescriptor::CPPTYPE_INT32:
+      return "int32";
+    case FieldDescriptor::CPPTYPE_INT64:
+      return "int64";
+    case FieldDescriptor::CPPTYPE_UINT32:
+      return "uint32";
+    case FieldDescriptor::CPPTYPE_UINT64:
+      return "uint64";
+    case FieldDescriptor::CPPTYPE_DOUBLE:
+      return "double";
+    case FieldDescriptor::CPPTYPE_FLOAT:
+      return "float";
+    default:
+      return "number";
+  }
+}
+
+// The integer a JSON number stands for, as protobuf 3.21 converts it (DataPiece::ToInt32 and
+// friends): an integer token if it is in range, a double token if it is integral and in range.
+template <class T>
+bool NumberToInteger(const Number& n, T* out) {
+  switch (n.kind) {
+    case Number::Kind::kInt64:
+      if (n.i < static_cast<std::int64_t>(std::numeric_limits<T>::min())) return false;
+      if (n.i > 0 && static_cast<std::uint64_t>(n.i) >
+                         static_cast<std::uint64_t>(std::numeric_limits<T>::max())) {
+        return false;
+      }
+      *out = static_cast<T>(n.i);
+      return true;
+    case Number::Kind::kUint64:
+      if (n.u > static_cast<std::uint64_t>(std::numeric_limits<T>::max())) return false;
+      *out = static_cast<T>(n.u);
+      return true;
+    case Number::Kind::kDouble: {
+      // [min, max + 1) as doubles; both bounds are powers of two, so exact.
+      const double lower = static_cast<double>(std::numeric_limits<T>::min());
+      const double upper = 2.0 * static_cast<double>(std::numeric_limits<T>::max() / 2 + 1);
+      if (!(n.d >= lower && n.d < upper) || std::trunc(n.d) != n.d) return false;
+      *out = static_cast<T>(n.d);
+      return true;
+    }
+  }
+  return false;
+}
+
+// The error text of a simdjson failure, shorter than simdjson's own.
+std::string_view JsonErrorText(simdjson::error_code error) {
+  switch (error) {
+    case simdjson::TAPE_ERROR:
+    case simdjson::INCORRECT_TYPE:
+      return "malformed JSON (a missing or extra comma, colon, brace, bracket or key)";
+    case simdjson::INCOMPLETE_ARRAY_OR_OBJECT:
+      // simdjson checks up front that the input ends where the top-level object closes.
+      return "truncated JSON or trailing content (the input does not end where the top-level "
+             "object closes)";
+    case simdjson::UNCLOSED_STRING:
+      return "truncated JSON (a string is not closed)";
+    case simdjson::STRING_ERROR:
+      return "invalid string (a bad escape or an unpaired surrogate)";
+    case simdjson::UNESCAPED_CHARS:
+      return "a control character in a string must be escaped";
+    case simdjson::UTF8_ERROR:
+      return "the input is not valid UTF-8";
+    case simdjson::EMPTY:
+      return "empty input";
+    case simdjson::T_ATOM_ERROR:
+    case simdjson::F_ATOM_ERROR:
+    case simdjson::N_ATOM_ERROR:
+      return "invalid literal (expected true, false or null)";
+    case simdjson::DEPTH_ERROR:
+      return "nested too deeply";
+    case simdjson::CAPACITY:
+      return "the document is too large";
+    default:
+      return simdjson::error_message(error);
+  }
+}
+
+// Fills a message from an on-demand simdjson document, driven by the message's descriptor. Each
+// function returns false after recording the error; the callers on the way out add their path
+// segment, so the hot path never builds a path.
+class Parser {
+ public:
+  Parser(od::document& doc, std::string_view input) : doc_(doc), input_(input) {}
+
+  bool ParseRoot(Message* message) {
+    od::json_type type;
+    if (auto e = doc_.type().get(type)) return FailJson(e);
+    if (type != od::json_type::object) {
+      return Fail("the top level must be a JSON object (" + std::string(message->GetTypeName()) +
+                  ")");
+    }
+    od::object object;
+    if (auto e = doc_.get_object().get(object)) return FailJson(e);
+    if (!ParseObject(object, message, 1)) return false;
+    if (!doc_.current_location().error()) {
+      // There is input left after the top-level object.
+      return FailJson(simdjson::TRAILING_CONTENT, "trailing content after the top-level object");
+    }
+    return true;
+  }
+
+  // "tracks[1].foo: unknown field"
+  std::string ErrorMessage() const {
+    std::string path;
+    for (auto it = path_.rbegin(); it != path_.rend(); ++it) path += *it;
+    if (path.starts_with('.')) path.erase(0, 1);
+    return path.empty() ? reason_ : path + ": " + reason_;
+  }
+
+ private:
+  bool Fail(std::string reason) {
+    reason_ = std::move(reason);
+    return false;
+  }
+  bool FailJson(simdjson::error_code error, std::string_view text = {}) {
+    std::string reason = "invalid JSON";
+    const auto location = doc_.current_location();
+    if (!location.error()) {
+      reason += " at byte " + std::to_string(location.value_unsafe() - input_.data());
+    }
+    reason_ = reason + ": " + std::string(text.empty() ? JsonErrorText(error) : text);
+    return false;
+  }
+  // Add a path segment on the way out of an error.
+  bool In(std::string_view field_name) { return Segment(".", field_name, ""); }
+  bool InIndex(std::size_t index) { return Segment("[", std::to_string(index), "]"); }
+  bool InKey(std::string_view key) { return Segment("[", Quote(key), "]"); }
+  bool Segment(std::string_view open, std::string_view name, std::string_view close) {
+    std::string& segment = path_.emplace_back();
+    segment.append(open).append(name).append(close);
+    return false;
+  }
+
+  // What a value is, for "expected X, got Y".
+  std::string Describe(od::value& value) {
+    const std::string_view token = TrimSpaces(value.raw_json_token());
+    od::json_type type;
+    if (value.type().get(type)) return "an invalid token";
+    switch (type) {
+      case od::json_type::object:
+        return "an object";
+      case od::json_type::array:
+        return "an array";
+      case od::json_type::string: {
+        std::string_view text;
+        if (value.get_string().get(text)) return "an invalid string";
+        return "the string " + Quote(text);
+      }
+      case od::json_type::number:
+        return "the number " + std::string(token.substr(0, kQuoteMax_chars));
+      case od::json_type::boolean:
+      case od::json_type::null:
+        return std::string(token.substr(0, 5));
+    }
+    return "a value";
+  }
+  // A value of the wrong JSON type; a simdjson error if the value is not valid JSON at all.
+  bool FailType(od::value& value, std::string_view expected) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    return Fail("expected " + std::string(expected) + ", got " + Describe(value));
+  }
+
+  bool IsNull(od::value& value, bool* is_null) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    *is_null = false;
+    if (type != od::json_type::null) return true;
+    if (auto e = value.is_null().get(*is_null)) return FailJson(e);
+    if (!*is_null) return FailJson(simdjson::N_ATOM_ERROR);
+    return true;
+  }
+
+  // Integer tokens as 64-bit integers where they fit, everything else as a double, as protobuf's
+  // tokenizer reads them (JsonStreamParser::ParseNumberHelper). Only cold paths come here.
+  bool ReadNumber(od::value& value, Number* out) {
+    out->text = TrimSpaces(value.raw_json_token());
+    const std::string_view token = out->text;
+    if (!IsJsonNumber(token)) return Fail("invalid number " + Quote(token));
+    const char* end = token.data() + token.size();
+    if (token.find_first_of(".eE") == std::string_view::npos) {
+      const auto parsed = token.front() == '-' ? std::from_chars(token.data(), end, out->i)
+                                               : std::from_chars(token.data(), end, out->u);
+      if (parsed.ec == std::errc()) {
+        out->kind = token.front() == '-' ? Number::Kind::kInt64 : Number::Kind::kUint64;
+        return true;
       }
     }
-    std::string line = "invalid JSON: " + reason;
-    if (!excerpt.empty()) line += " near '" + excerpt + "'";
-    return line;
+    out->kind = Number::Kind::kDouble;
+    out->d = StrtodC(std::string(token).c_str(), nullptr);
+    if (!std::isfinite(out->d)) {
+      return Fail("the number " + Quote(token) + " exceeds a double's range");
+    }
+    return true;
   }
 
-  if (text.size() > 1 && text.front() == '(') {
-    const auto close = text.find(')');
-    if (close != std::string::npos) {
-      const std::string path = text.substr(1, close - 1);
-      std::string rest = text.substr(close + 1);
-      if (rest.starts_with(":")) return path + rest;                  // "(path): reason"
-      if (rest.starts_with(" ")) return path + "." + rest.substr(1);  // "(path) name: reason"
+  // The hot path's double. simdjson 3.0.1 misreads numbers with more than 19 significant digits
+  // (0.1000000000000000055511151231257827 gives 4.1e-16), so those go to strtod; up to 19 it agrees
+  // with strtod bit for bit (checked on 2e6 random tokens). False when the value is not a plain
+  // JSON number that fits a double.
+  static bool FastDouble(od::value& value, double* out) {
+    if (value.get_double().get(*out)) return false;
+    const std::string_view token = value.raw_json_token();
+    // A token of up to 19 characters cannot hold 20 digits.
+    if (token.size() > 19 && SignificantDigits(token) > 19) {
+      *out = StrtodC(std::string(TrimSpaces(token)).c_str(), nullptr);
+    }
+    // protobuf's tokenizer reads "-0" as the integer 0, so +0.0; "-0.0" stays negative.
+    if (*out == 0 && std::signbit(*out) && token.find_first_of(".eE") == std::string_view::npos) {
+      *out = 0.0;
+    }
+    return true;
+  }
+
+  static int SignificantDigits(std::string_view token) {
+    int digits = 0;
+    for (const char c : token) {
+      if (c == 'e' || c == 'E') break;
+      if (c >= '1' && c <= '9') {
+        ++digits;
+      } else if (c == '0' && digits > 0) {
+        ++digits;
+      }
+    }
+    return digits;
+  }
+
+  bool ReadDouble(od::value& value, double* out) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type == od::json_type::string) {
+      std::string_view text;
+      if (auto e = value.get_string().get(text)) return FailJson(e);
+      if (text == "NaN") {
+        *out = std::numeric_limits<double>::quiet_NaN();
+      } else if (text == "Infinity") {
+        *out = std::numeric_limits<double>::infinity();
+      } else if (text == "-Infinity") {
+        *out = -std::numeric_limits<double>::infinity();
+      } else if (!StringToDouble(text, out)) {
+        return Fail("invalid number " + Quote(text));
+      }
+      return true;
+    }
+    if (type != od::json_type::number) return FailType(value, "a number");
+    if (FastDouble(value, out)) return true;
+    Number n;
+    if (!ReadNumber(value, &n)) return false;
+    switch (n.kind) {
+      case Number::Kind::kInt64:
+        *out = static_cast<double>(n.i);
+        break;
+      case Number::Kind::kUint64:
+        *out = static_cast<double>(n.u);
+        break;
+      case Number::Kind::kDouble:
+        *out = n.d;
+        break;
+    }
+    return true;
+  }
+
+  // As protobuf 3.21 bounds a float: a finite number must not round to infinity, a numeric string
+  // must not exceed FLT_MAX (DataPiece::ToFloat).
+  bool ReadFloat(od::value& value, float* out) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    double d;
+    if (!ReadDouble(value, &d)) return false;
+    const bool out_of_range =
+        type == od::json_type::string
+            ? std::isfinite(d) && std::abs(d) > std::numeric_limits<float>::max()
+            : std::isfinite(d) && std::isinf(static_cast<float>(d));
+    if (out_of_range) {
+      return Fail(std::string(TrimSpaces(value.raw_json_token()).substr(0, kQuoteMax_chars)) +
+                  " exceeds a float's range");
+    }
+    *out = static_cast<float>(d);
+    return true;
+  }
+
+  template <class T>
+  bool ReadInteger(od::value& value, FieldDescriptor::CppType cpp_type, T* out) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type == od::json_type::string) {
+      std::string_view text;
+      if (auto e = value.get_string().get(text)) return FailJson(e);
+      if (StringToInteger(text, out)) return true;
+      return Fail("invalid " + std::string(CppTypeName(cpp_type)) + " " + Quote(text));
+    }
+    if (type != od::json_type::number) return FailType(value, "an integer");
+    Number n;
+    if (!ReadNumber(value, &n)) return false;
+    if (NumberToInteger(n, out)) return true;
+    if (n.kind == Number::Kind::kDouble && std::trunc(n.d) != n.d) {
+      return Fail("expected an integer, got " + std::string(n.text.substr(0, kQuoteMax_chars)));
+    }
+    return Fail(std::string(n.text.substr(0, kQuoteMax_chars)) + " is out of range for " +
+                std::string(CppTypeName(cpp_type)));
+  }
+
+  bool ReadBool(od::value& value, bool* out) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type != od::json_type::boolean) return FailType(value, "true or false");
+    if (auto e = value.get_bool().get(*out)) return FailJson(e);
+    return true;
+  }
+
+  bool ReadString(od::value& value, std::string_view* out) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type != od::json_type::string) return FailType(value, "a string");
+    if (auto e = value.get_string().get(*out)) return FailJson(e);
+    return true;
+  }
+
+  // Base64, URL-safe or standard, padding optional, and nothing a re-encoding would not give
+  // back (protobuf's DataPiece::DecodeBase64 in its strict mode, which JSON parsing uses).
+  bool ReadBytes(od::value& value, std::string* out) {
+    std::string_view text;
+    if (!ReadString(value, &text)) return false;
+    const google::protobuf::StringPiece piece(text.data(), text.size());
+    std::string_view unpadded = text;
+    if (unpadded.ends_with('=')) {
+      const auto last = unpadded.find_last_not_of('=');
+      unpadded = unpadded.substr(0, last == std::string_view::npos ? 0 : last + 1);
+    }
+    std::string encoded;
+    if (google::protobuf::WebSafeBase64Unescape(piece, out)) {
+      google::protobuf::WebSafeBase64Escape(*out, &encoded);
+      if (encoded == unpadded) return true;
+    } else if (google::protobuf::Base64Unescape(piece, out)) {
+      google::protobuf::Base64Escape(reinterpret_cast<const unsigned char*>(out->data()),
+                                     static_cast<int>(out->size()), &encoded, false);
+      if (encoded == unpadded) return true;
+    }
+    return Fail("invalid base64 " + Quote(text));
+  }
+
+  // By name, or by number: any int32 as a JSON number (proto3 enums are open), a declared one as a
+  // numeric string.
+  bool ReadEnum(od::value& value, const EnumDescriptor* type, int* out) {
+    od::json_type json_type;
+    if (auto e = value.type().get(json_type)) return FailJson(e);
+    if (json_type == od::json_type::string) {
+      std::string_view text;
+      if (auto e = value.get_string().get(text)) return FailJson(e);
+      if (const auto* v = type->FindValueByName(std::string(text))) {
+        *out = v->number();
+        return true;
+      }
+      std::int32_t number;
+      if (StringToInteger(text, &number) && type->FindValueByNumber(number) != nullptr) {
+        *out = number;
+        return true;
+      }
+      return Fail("unknown value " + Quote(text) + " of enum " + type->full_name());
+    }
+    if (json_type != od::json_type::number) return FailType(value, "an enum name or number");
+    Number n;
+    if (!ReadNumber(value, &n)) return false;
+    std::int32_t number;
+    if (!NumberToInteger(n, &number)) {
+      return Fail("invalid value " + std::string(n.text.substr(0, kQuoteMax_chars)) + " of enum " +
+                  type->full_name());
+    }
+    *out = number;
+    return true;
+  }
+
+  bool ParseObject(od::object object, Message* message, int depth) {
+    if (depth > kMaxObjectDepth) {
+      return Fail("more than " + std::to_string(kMaxObjectDepth) + " nested objects");
+    }
+    const Descriptor* type = message->GetDescriptor();
+    // Oneofs given a non-null value in this object: protobuf refuses a second one.
+    std::vector<bool> oneof_seen;
+    for (auto entry : object) {
+      od::field field;
+      if (auto e = std::move(entry).get(field)) return FailJson(e);
+      std::string_view key;
+      if (auto e = field.unescaped_key().get(key)) return FailJson(e);
+      const FieldDescriptor* descriptor = FindField(type, key);
+      if (descriptor == nullptr) {
+        // A key that is not a plain name is quoted, so the message stays one readable line.
+        const bool plain = !key.empty() && std::all_of(key.begin(), key.end(), [](char c) {
+          return (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                 c == '_';
+        });
+        plain ? In(key) : InKey(key);
+        return Fail("unknown field");
+      }
+      od::value value = field.value();
+      if (const auto* oneof = descriptor->containing_oneof()) {
+        od::json_type json_type;
+        if (auto e = value.type().get(json_type)) return FailJson(e) || In(descriptor->name());
+        if (json_type != od::json_type::null || IsValueMessage(descriptor)) {
+          if (oneof_seen.empty()) oneof_seen.resize(type->oneof_decl_count());
+          if (oneof_seen[oneof->index()]) {
+            In(descriptor->name());
+            return Fail("another field of oneof " + oneof->name() + " is already set");
+          }
+          oneof_seen[oneof->index()] = true;
+        }
+      }
+      if (!ParseField(value, message, descriptor, depth)) return In(descriptor->name());
+    }
+    return true;
+  }
+
+  bool ParseField(od::value& value, Message* message, const FieldDescriptor* field, int depth) {
+    if (field->is_map()) return ParseMap(value, message, field, depth);
+    if (field->is_repeated()) return ParseRepeated(value, message, field, depth);
+    bool is_null;
+    if (!IsNull(value, &is_null)) return false;
+    if (is_null) {
+      // null is the default, except that a google.protobuf.Value holds it.
+      if (IsValueMessage(field))
+        return SetNullValue(message->GetReflection()->MutableMessage(message, field));
+      return true;
+    }
+    return ParseSingular(value, message, field, depth);
+  }
+
+  static bool SetNullValue(Message* value) {
+    const FieldDescriptor* null_value = value->GetDescriptor()->FindFieldByName("null_value");
+    value->GetReflection()->SetEnumValue(value, null_value, 0);
+    return true;
+  }
+
+  bool ParseSingular(od::value& value, Message* message, const FieldDescriptor* field, int depth) {
+    const Reflection* reflection = message->GetReflection();
+    switch (field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_DOUBLE: {
+        double v;
+        if (!ReadDouble(value, &v)) return false;
+        reflection->SetDouble(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_FLOAT: {
+        float v;
+        if (!ReadFloat(value, &v)) return false;
+        reflection->SetFloat(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_INT32: {
+        std::int32_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->SetInt32(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_INT64: {
+        std::int64_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->SetInt64(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT32: {
+        std::uint32_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->SetUInt32(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT64: {
+        std::uint64_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->SetUInt64(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_BOOL: {
+        bool v;
+        if (!ReadBool(value, &v)) return false;
+        reflection->SetBool(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_ENUM: {
+        int v;
+        if (!ReadEnum(value, field->enum_type(), &v)) return false;
+        reflection->SetEnumValue(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_STRING: {
+        if (field->type() == FieldDescriptor::TYPE_BYTES) {
+          std::string v;
+          if (!ReadBytes(value, &v)) return false;
+          reflection->SetString(message, field, std::move(v));
+          return true;
+        }
+        std::string_view v;
+        if (!ReadString(value, &v)) return false;
+        reflection->SetString(message, field, std::string(v));
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_MESSAGE:
+        // A repeated field name given twice appends and a message merges, as in protobuf.
+        return ParseMessageValue(value, reflection->MutableMessage(message, field), depth);
+    }
+    return Fail("unsupported field type");
+  }
+
+  bool ParseMessageValue(od::value& value, Message* message, int depth) {
+    if (HasOwnJsonForm(message->GetDescriptor())) return ParseSpecial(value, message, depth);
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type != od::json_type::object) return FailType(value, "an object");
+    od::object object;
+    if (auto e = value.get_object().get(object)) return FailJson(e);
+    return ParseObject(object, message, depth + 1);
+  }
+
+  // A well-known type with its own JSON form (Timestamp, Struct, wrappers, ...): protobuf's parser
+  // reads the subtree, and the result merges in as a duplicate key would in protobuf.
+  bool ParseSpecial(od::value& value, Message* message, int depth) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    const std::string& name = message->GetDescriptor()->full_name();
+    if (type == od::json_type::array && name != "google.protobuf.ListValue" &&
+        name != "google.protobuf.Value") {
+      // Not a list, whatever protobuf's flattening of nested arrays would make of it.
+      return FailType(value, "a " + name);
+    }
+    if (type == od::json_type::object && name == "google.protobuf.ListValue") {
+      // protobuf reads {"values": [...]} in a field as the plain message, but not at its root.
+      od::object object;
+      if (auto e = value.get_object().get(object)) return FailJson(e);
+      return ParseObject(object, message, depth + 1);
+    }
+    std::string_view raw;
+    if (type == od::json_type::object) {
+      od::object object;
+      if (auto e = value.get_object().get(object)) return FailJson(e);
+      if (auto e = object.raw_json().get(raw)) return FailJson(e);
+    } else if (type == od::json_type::array) {
+      od::array array;
+      if (auto e = value.get_array().get(array)) return FailJson(e);
+      if (auto e = array.raw_json().get(raw)) return FailJson(e);
+    } else {
+      raw = TrimSpaces(value.raw_json_token());
+    }
+    if (depth + ObjectDepth(raw) > kMaxObjectDepth) {
+      return Fail("more than " + std::to_string(kMaxObjectDepth) + " nested objects");
+    }
+    std::unique_ptr<Message> parsed(message->New());
+    google::protobuf::util::JsonParseOptions options;
+    options.ignore_unknown_fields = false;
+    google::protobuf::util::Status status;
+    try {
+      status = google::protobuf::util::JsonStringToMessage(
+          google::protobuf::StringPiece(raw.data(), raw.size()), parsed.get(), options);
+    } catch (const std::exception& e) {
+      // protobuf 3.21 CHECK-fails on some inputs, e.g. an Any with a field before "@type".
+      return Fail(std::string("protobuf's parser fails on this ") +
+                  message->GetDescriptor()->full_name() + ": " + e.what());
+    }
+    if (!status.ok()) {
+      std::string text(status.message().data(), status.message().size());
+      text.resize(std::min(text.find('\n'), text.size()));
+      return Fail(text);
+    }
+    message->MergeFrom(*parsed);
+    return true;
+  }
+
+  // How deeply objects nest in a JSON text (strings skipped).
+  static int ObjectDepth(std::string_view raw) {
+    int depth = 0, deepest = 0;
+    bool in_string = false;
+    for (std::size_t i = 0; i < raw.size(); ++i) {
+      const char c = raw[i];
+      if (in_string) {
+        if (c == '\\') {
+          ++i;
+        } else if (c == '"') {
+          in_string = false;
+        }
+      } else if (c == '"') {
+        in_string = true;
+      } else if (c == '{') {
+        deepest = std::max(deepest, ++depth);
+      } else if (c == '}') {
+        --depth;
+      }
+    }
+    return deepest;
+  }
+
+  bool ParseRepeated(od::value& value, Message* message, const FieldDescriptor* field, int depth) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type == od::json_type::null) {
+      bool is_null;
+      return IsNull(value, &is_null);
+    }
+    if (type != od::json_type::array) return FailType(value, "an array");
+    od::array array;
+    if (auto e = value.get_array().get(array)) return FailJson(e);
+    if (field->cpp_type() == FieldDescriptor::CPPTYPE_DOUBLE) {
+      return ParseDoubles(array, message, field);
+    }
+    std::size_t index = 0;
+    for (auto element : array) {
+      od::value item;
+      if (auto e = element.get(item)) return FailJson(e);
+      if (!ParseElement(item, message, field, depth)) return InIndex(index);
+      ++index;
+    }
+    return true;
+  }
+
+  // The hot path of a request: columns of samples.
+  bool ParseDoubles(od::array& array, Message* message, const FieldDescriptor* field) {
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
+    auto& column = *message->GetReflection()->MutableRepeatedField<double>(message, field);
+#pragma GCC diagnostic pop
+    std::size_t index = 0;
+    for (auto element : array) {
+      od::value item;
+      if (auto e = element.get(item)) return FailJson(e);
+      double v;
+      if (!FastDouble(item, &v)) {
+        bool is_null;
+        if (!IsNull(item, &is_null)) return InIndex(index);
+        if (is_null) {
+          Fail("null is not a number; a repeated field has no null elements");
+          return InIndex(index);
+        }
+        if (!ReadDouble(item, &v)) return InIndex(index);
+      }
+      column.Add(v);
+      ++index;
+    }
+    return true;
+  }
+
+  bool ParseElement(od::value& value, Message* message, const FieldDescriptor* field, int depth) {
+    const Reflection* reflection = message->GetReflection();
+    bool is_null;
+    if (!IsNull(value, &is_null)) return false;
+    if (is_null) {
+      // protobuf keeps a null element only where null is a value; elsewhere it drops it, which
+      // would shift the columns of a track, so it is refused here (README: JSON).
+      if (IsValueMessage(field)) return SetNullValue(reflection->AddMessage(message, field));
+      if (IsNullValueEnum(field)) {
+        reflection->AddEnumValue(message, field, 0);
+        return true;
+      }
+      return Fail("null is not allowed as an element of a repeated field");
+    }
+    switch (field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_DOUBLE: {
+        double v;
+        if (!ReadDouble(value, &v)) return false;
+        reflection->AddDouble(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_FLOAT: {
+        float v;
+        if (!ReadFloat(value, &v)) return false;
+        reflection->AddFloat(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_INT32: {
+        std::int32_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->AddInt32(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_INT64: {
+        std::int64_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->AddInt64(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT32: {
+        std::uint32_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->AddUInt32(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT64: {
+        std::uint64_t v;
+        if (!ReadInteger(value, field->cpp_type(), &v)) return false;
+        reflection->AddUInt64(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_BOOL: {
+        bool v;
+        if (!ReadBool(value, &v)) return false;
+        reflection->AddBool(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_ENUM: {
+        int v;
+        if (!ReadEnum(value, field->enum_type(), &v)) return false;
+        reflection->AddEnumValue(message, field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_STRING: {
+        if (field->type() == FieldDescriptor::TYPE_BYTES) {
+          std::string v;
+          if (!ReadBytes(value, &v)) return false;
+          reflection->AddString(message, field, std::move(v));
+          return true;
+        }
+        std::string_view v;
+        if (!ReadString(value, &v)) return false;
+        reflection->AddString(message, field, std::string(v));
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_MESSAGE:
+        return ParseMessageValue(value, reflection->AddMessage(message, field), depth);
+    }
+    return Fail("unsupported field type");
+  }
+
+  // A JSON object of key -> value; keys are strings, converted to the key type.
+  bool ParseMap(od::value& value, Message* message, const FieldDescriptor* field, int depth) {
+    od::json_type type;
+    if (auto e = value.type().get(type)) return FailJson(e);
+    if (type == od::json_type::null) {
+      bool is_null;
+      return IsNull(value, &is_null);
+    }
+    if (type != od::json_type::object) return FailType(value, "an object (a map)");
+    if (depth + 1 > kMaxObjectDepth) {
+      return Fail("more than " + std::to_string(kMaxObjectDepth) + " nested objects");
+    }
+    od::object object;
+    if (auto e = value.get_object().get(object)) return FailJson(e);
+    const FieldDescriptor* key_field = field->message_type()->map_key();
+    const FieldDescriptor* value_field = field->message_type()->map_value();
+    std::vector<std::string> keys;  // protobuf refuses a key repeated in one object
+    const Reflection* reflection = message->GetReflection();
+    const int earlier_entries = reflection->FieldSize(*message, field);
+    for (auto member : object) {
+      od::field entry_json;
+      if (auto e = std::move(member).get(entry_json)) return FailJson(e);
+      std::string_view key;
+      if (auto e = entry_json.unescaped_key().get(key)) return FailJson(e);
+      for (const std::string& seen : keys) {
+        if (seen == key) {
+          InKey(key);
+          return Fail("map key given twice");
+        }
+      }
+      keys.emplace_back(key);
+      Message* entry = reflection->AddMessage(message, field);
+      if (!SetMapKey(key, entry, key_field)) return InKey(key);
+      // The map field given twice: a later key replaces the earlier entry, as in protobuf.
+      for (int i = 0; i < earlier_entries; ++i) {
+        if (SameKey(reflection->GetRepeatedMessage(*message, field, i), *entry, key_field)) {
+          const int last = reflection->FieldSize(*message, field) - 1;
+          reflection->SwapElements(message, field, i, last);
+          reflection->RemoveLast(message, field);
+          entry = reflection->MutableRepeatedMessage(message, field, i);
+          break;
+        }
+      }
+      od::value item = entry_json.value();
+      bool is_null;
+      if (!IsNull(item, &is_null)) return InKey(key);
+      const Reflection* entry_reflection = entry->GetReflection();
+      if (is_null) {
+        // protobuf keeps the key with a default value.
+        if (value_field->cpp_type() == FieldDescriptor::CPPTYPE_MESSAGE) {
+          Message* v = entry_reflection->MutableMessage(entry, value_field);
+          if (IsValueMessage(value_field)) SetNullValue(v);
+        }
+        continue;
+      }
+      if (!ParseSingular(item, entry, value_field, depth + 1)) return InKey(key);
+    }
+    return true;
+  }
+
+  static bool SameKey(const Message& a, const Message& b, const FieldDescriptor* key_field) {
+    const Reflection* r = a.GetReflection();
+    switch (key_field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_STRING:
+        return r->GetString(a, key_field) == r->GetString(b, key_field);
+      case FieldDescriptor::CPPTYPE_BOOL:
+        return r->GetBool(a, key_field) == r->GetBool(b, key_field);
+      case FieldDescriptor::CPPTYPE_INT32:
+        return r->GetInt32(a, key_field) == r->GetInt32(b, key_field);
+      case FieldDescriptor::CPPTYPE_INT64:
+        return r->GetInt64(a, key_field) == r->GetInt64(b, key_field);
+      case FieldDescriptor::CPPTYPE_UINT32:
+        return r->GetUInt32(a, key_field) == r->GetUInt32(b, key_field);
+      case FieldDescriptor::CPPTYPE_UINT64:
+        return r->GetUInt64(a, key_field) == r->GetUInt64(b, key_field);
+      default:
+        return false;
     }
   }
-  // A root-level error ("Root element must be a message.") has an empty path.
-  if (text.starts_with(": ")) return "request" + text;
-  return text;
+
+  bool SetMapKey(std::string_view key, Message* entry, const FieldDescriptor* key_field) {
+    const Reflection* reflection = entry->GetReflection();
+    const auto invalid = [&] {
+      return Fail("invalid map key " + Quote(key) + " for " +
+                  std::string(key_field->cpp_type_name()));
+    };
+    switch (key_field->cpp_type()) {
+      case FieldDescriptor::CPPTYPE_STRING:
+        reflection->SetString(entry, key_field, std::string(key));
+        return true;
+      case FieldDescriptor::CPPTYPE_BOOL:
+        if (key != "true" && key != "false") return invalid();
+        reflection->SetBool(entry, key_field, key == "true");
+        return true;
+      case FieldDescriptor::CPPTYPE_INT32: {
+        std::int32_t v;
+        if (!StringToInteger(key, &v)) return invalid();
+        reflection->SetInt32(entry, key_field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_INT64: {
+        std::int64_t v;
+        if (!StringToInteger(key, &v)) return invalid();
+        reflection->SetInt64(entry, key_field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT32: {
+        std::uint32_t v;
+        if (!StringToInteger(key, &v)) return invalid();
+        reflection->SetUInt32(entry, key_field, v);
+        return true;
+      }
+      case FieldDescriptor::CPPTYPE_UINT64: {
+        std::uint64_t v;
+        if (!StringToInteger(key, &v)) return invalid();
+        reflection->SetUInt64(entry, key_field, v);
+        return true;
+      }
+      default:
+        return invalid();
+    }
+  }
+
+  od::document& doc_;
+  std::string_view input_;
+  std::string reason_;
+  std::vector<std::string> path_;  // innermost first
+};
+
+std::optional<Error> ParsePadded(od::parser& parser, const simdjson::padded_string_view& input,
+                                 Message* message) {
+  od::document doc;
+  if (auto e = parser.iterate(input).get(doc)) {
+    return InvalidArgument("invalid JSON: " + std::string(JsonErrorText(e)));
+  }
+  Parser reader(doc, std::string_view(input.data(), input.length()));
+  if (reader.ParseRoot(message)) return std::nullopt;
+  message->Clear();
+  return InvalidArgument(reader.ErrorMessage());
 }
 
 }  // namespace
 
-std::optional<Error> ParseJson(std::string_view json, google::protobuf::Message* message) {
-  google::protobuf::util::JsonParseOptions options;
-  options.ignore_unknown_fields = false;  // a misspelt field must not silently become a default
+std::optional<Error> ParseJson(std::string_view json, Message* message) {
   message->Clear();
-  const auto status = google::protobuf::util::JsonStringToMessage(
-      google::protobuf::StringPiece(json.data(), json.size()), message, options);
-  if (status.ok()) return std::nullopt;
-  return InvalidArgument(
-      OneLine(std::string_view(status.message().data(), status.message().size())));
+  if (json.size() <= kReusedParserMax_bytes) {
+    thread_local od::parser parser;
+    thread_local std::string buffer;
+    buffer.reserve(json.size() + simdjson::SIMDJSON_PADDING);
+    buffer.assign(json);
+    return ParsePadded(
+        parser, simdjson::padded_string_view(buffer.data(), buffer.size(), buffer.capacity()),
+        message);
+  }
+  od::parser parser;
+  const simdjson::padded_string padded(json.data(), json.size());
+  return ParsePadded(parser, padded, message);
 }
 
 Result<std::string> PrintJson(const google::protobuf::Message& message, JsonStyle style) {
