@@ -228,6 +228,8 @@ TEST(FastJsonVectors, FitRequestHasTheFileSamples) {
 class RandomMessages {
  public:
   explicit RandomMessages(std::uint64_t seed) : rng_(seed) {}
+  // At most one entry per map and Struct, whose order protobuf's printer takes from its hash map.
+  void set_small_maps(bool small) { small_maps_ = small; }
   // No -0.0: both parsers read the "-0" that protobuf prints for it as +0.
   void set_no_negative_zero(bool no) { no_negative_zero_ = no; }
 
@@ -252,7 +254,7 @@ class RandomMessages {
     }
     if (name == "google.protobuf.Struct") {
       auto* st = static_cast<google::protobuf::Struct*>(message);
-      for (int i = Int(0, 2); i > 0; --i) {
+      for (int i = Int(0, small_maps_ ? 1 : 2); i > 0; --i) {
         FillValue(&(*st->mutable_fields())[Key()], depth + 1);
       }
       return;
@@ -284,7 +286,7 @@ class RandomMessages {
         continue;
       }
       if (field->is_map()) {
-        for (int n = Int(0, 2); n > 0; --n) {
+        for (int n = Int(0, small_maps_ ? 1 : 2); n > 0; --n) {
           Message* entry = reflection->AddMessage(message, field);
           FillSingular(entry, field->message_type()->map_key(), depth + 1);
           FillSingular(entry, field->message_type()->map_value(), depth + 1);
@@ -459,6 +461,7 @@ class RandomMessages {
   }
 
   std::mt19937_64 rng_;
+  bool small_maps_ = false;
   bool no_negative_zero_ = false;
 };
 
@@ -814,6 +817,8 @@ std::vector<Case> AgreementCases() {
       {&kAll, R"({"m_str_i32": {"a": [1]}})"},
       {&kAll, R"({"m_str_i32": {"a": 1.5}})"},
       {&kAll, R"({"m_i32_str": {"1": "x", "-2": "y", "+3": "z", "004": "w"}})"},
+      {&kAll, R"({"m_i32_str": {"1": "x", "+1": "y", "01": "z"}})"},
+      {&kAll, R"({"m_i32_str": {"1": "x"}, "m_i32_str": {"2": "y", "+1": "z"}})"},
       {&kAll, R"({"m_i32_str": {"1.0": "x"}})"},
       {&kAll, R"({"m_i32_str": {" 1": "x"}})"},
       {&kAll, R"({"m_i32_str": {"x": "x"}})"},
@@ -848,6 +853,12 @@ std::vector<Case> AgreementCases() {
       {&kAll, R"({"ts": {"seconds": 5}})"},
       {&kAll, R"({"ts": "2020-01-01T00:00:00Z", "ts": "2021-01-01T00:00:00Z"})"},
       {&kAll, R"({"dur": "1.5"})"},
+      {&kAll, R"({"w_str": "RED", "w_str": ""})"},  // protobuf writes explicit defaults
+      {&kAll, R"({"w_dbl": 1, "w_dbl": 0, "w_i64": "5", "w_i64": null})"},
+      {&kAll, R"({"ts": "2020-01-01T00:00:00.5Z", "ts": "2021-01-01T00:00:00Z"})"},
+      {&kAll, R"({"dur": "1.5s", "dur": "2s", "fm": "a", "fm": "b"})"},
+      {&kAll, R"({"ts": "2020-01-01T00:00:00Z", "ts": {}})"},
+      {&kAll, R"({"val": {"a": 1}, "val": {"b": 2}})"},
       {&kAll, R"({"st": {"a": 1, "b": {"c": null}}})"},
       {&kAll, R"({"st": {"a": 1}, "st": {"b": 2}})"},
       {&kAll, R"({"st": {"a": 1, "a": 2}})"},
@@ -976,6 +987,9 @@ std::vector<Stricter> StricterCases() {
       {&kFit, R"({"tracks": [{"rangeM": [[1]]}]})",
        "tracks[0].range_m[0]: expected a number, got an array"},
       {&kFit, R"({"tracks": [[]]})", "tracks[0]: expected an object, got an array"},
+      // An empty key, which protobuf ignores with a null value inside an array's element (and
+      // refuses elsewhere).
+      {&kFit, R"({"tracks": [{"": null}]})", R"(tracks[0][""]: unknown field)"},
       {&kAll, R"({"r_ts": [["2020-01-01T00:00:00Z"]]})",
        "r_ts[0]: expected a google.protobuf.Timestamp, got an array"},
   };
@@ -1077,9 +1091,9 @@ bool IsStrictJson(const std::string& text) {
 }
 
 bool IsDocumentedStricterRule(const std::string& error) {
-  for (const std::string_view rule :
-       {"null is not allowed as an element", "null is not a number", "expected an array",
-        "expected true or false, got the string", "got an array", "invalid map key"}) {
+  for (const std::string_view rule : {"null is not allowed as an element", "null is not a number",
+                                      "expected an array", "expected true or false, got the string",
+                                      "got an array", "invalid map key", "[\"\"]: unknown field"}) {
     if (error.find(rule) != std::string::npos) return true;
   }
   return false;
@@ -1213,6 +1227,7 @@ void MutateTokens(RandomMessages& random, const Descriptor& root, std::string* j
 
 TEST(FastJsonFuzz, MutatedDocumentsNeverDisagreeBeyondTheDocumentedRules) {
   RandomMessages random(77);
+  random.set_small_maps(true);  // protobuf's map order varies from run to run; the seeds must not
   std::vector<std::pair<const Message*, std::string>> seeds;
   for (const Case& c : AgreementCases()) seeds.emplace_back(c.prototype, c.json);
   for (const Message* prototype : EveryMessageType()) {

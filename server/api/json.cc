@@ -4,6 +4,8 @@
 #include <google/protobuf/reflection.h>
 #include <google/protobuf/stubs/strutil.h>
 #include <google/protobuf/util/json_util.h>
+#include <google/protobuf/util/type_resolver.h>
+#include <google/protobuf/util/type_resolver_util.h>
 #include <locale.h>
 #include <simdjson.h>
 
@@ -18,6 +20,8 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <unordered_map>
+#include <unordered_set>
 #include <vector>
 
 #include "api/well_known_json.h"
@@ -38,6 +42,8 @@ constexpr int kMaxObjectDepth = 100;
 // Documents up to this size reuse a parser per thread; larger ones get their own, so a thread does
 // not keep the ~5 bytes of index per input byte of the largest request it ever saw.
 constexpr std::size_t kReusedParserMax_bytes = std::size_t{1} << 20;
+// protobuf's JSON code resolves types by URL.
+constexpr std::string_view kTypeUrlPrefix = "type.googleapis.com";
 // How much of an offending value an error message quotes.
 constexpr std::size_t kQuoteMax_chars = 40;
 
@@ -710,40 +716,79 @@ class Parser {
       if (auto e = value.get_object().get(object)) return FailJson(e);
       return ParseObject(object, message, depth + 1);
     }
+    // On-Demand skips a subtree by its brackets alone, so the subtree is checked here, and a
+    // scalar is read, which makes the iteration check what follows it.
     std::string_view raw;
-    if (type == od::json_type::object) {
-      od::object object;
-      if (auto e = value.get_object().get(object)) return FailJson(e);
-      if (auto e = object.raw_json().get(raw)) return FailJson(e);
-    } else if (type == od::json_type::array) {
-      od::array array;
-      if (auto e = value.get_array().get(array)) return FailJson(e);
-      if (auto e = array.raw_json().get(raw)) return FailJson(e);
+    if (type == od::json_type::object || type == od::json_type::array) {
+      if (type == od::json_type::object) {
+        od::object object;
+        if (auto e = value.get_object().get(object)) return FailJson(e);
+        if (auto e = object.raw_json().get(raw)) return FailJson(e);
+      } else {
+        od::array array;
+        if (auto e = value.get_array().get(array)) return FailJson(e);
+        if (auto e = array.raw_json().get(raw)) return FailJson(e);
+      }
+      thread_local simdjson::dom::parser validator;
+      if (auto e = validator.parse(raw.data(), raw.size()).error()) {
+        return Fail("invalid JSON: " + std::string(JsonErrorText(e)));
+      }
     } else {
       raw = TrimSpaces(value.raw_json_token());
+      simdjson::error_code e = simdjson::SUCCESS;
+      if (type == od::json_type::string) {
+        std::string_view text;
+        e = value.get_string().get(text);
+      } else if (type == od::json_type::number) {
+        double number;
+        e = value.get_double().get(number);
+        if (e == simdjson::NUMBER_ERROR) return Fail("invalid number " + Quote(raw));
+      } else {
+        bool boolean;
+        e = value.get_bool().get(boolean);
+      }
+      if (e) return FailJson(e);
     }
     if (depth + ObjectDepth(raw) > kMaxObjectDepth) {
       return Fail("more than " + std::to_string(kMaxObjectDepth) + " nested objects");
     }
-    std::unique_ptr<Message> parsed(message->New());
+    // The binary that protobuf's converter makes of the subtree, merged as protobuf merges a key
+    // given twice: it writes explicit defaults, so a later {"wStr": ""} clears an earlier "RED".
+    const Descriptor* descriptor = message->GetDescriptor();
+    const google::protobuf::DescriptorPool* pool = descriptor->file()->pool();
+    std::unique_ptr<google::protobuf::util::TypeResolver> own_resolver;
+    google::protobuf::util::TypeResolver* resolver = GeneratedTypeResolver();
+    if (pool != google::protobuf::DescriptorPool::generated_pool()) {
+      own_resolver.reset(google::protobuf::util::NewTypeResolverForDescriptorPool(
+          std::string(kTypeUrlPrefix), pool));
+      resolver = own_resolver.get();
+    }
     google::protobuf::util::JsonParseOptions options;
     options.ignore_unknown_fields = false;
+    std::string binary;
     google::protobuf::util::Status status;
     try {
-      status = google::protobuf::util::JsonStringToMessage(
-          google::protobuf::StringPiece(raw.data(), raw.size()), parsed.get(), options);
+      status = google::protobuf::util::JsonToBinaryString(
+          resolver, std::string(kTypeUrlPrefix) + "/" + descriptor->full_name(),
+          google::protobuf::StringPiece(raw.data(), raw.size()), &binary, options);
     } catch (const std::exception& e) {
       // protobuf 3.21 CHECK-fails on some inputs, e.g. an Any with a field before "@type".
-      return Fail(std::string("protobuf's parser fails on this ") +
-                  message->GetDescriptor()->full_name() + ": " + e.what());
+      return Fail("protobuf's parser fails on this " + descriptor->full_name() + ": " + e.what());
     }
     if (!status.ok()) {
       std::string text(status.message().data(), status.message().size());
       text.resize(std::min(text.find('\n'), text.size()));
       return Fail(text);
     }
-    message->MergeFrom(*parsed);
+    if (!message->MergeFromString(binary)) return Fail("invalid " + descriptor->full_name());
     return true;
+  }
+
+  static google::protobuf::util::TypeResolver* GeneratedTypeResolver() {
+    static google::protobuf::util::TypeResolver* const resolver =
+        google::protobuf::util::NewTypeResolverForDescriptorPool(
+            std::string(kTypeUrlPrefix), google::protobuf::DescriptorPool::generated_pool());
+    return resolver;
   }
 
   // How deeply objects nest in a JSON text (strings skipped).
@@ -774,7 +819,11 @@ class Parser {
     if (auto e = value.type().get(type)) return FailJson(e);
     if (type == od::json_type::null) {
       bool is_null;
-      return IsNull(value, &is_null);
+      if (!IsNull(value, &is_null)) return false;
+      // protobuf reads a null where null is a value as one null element, elsewhere as [].
+      if (IsValueMessage(field)) SetNullValue(message->GetReflection()->AddMessage(message, field));
+      if (IsNullValueEnum(field)) message->GetReflection()->AddEnumValue(message, field, 0);
+      return true;
     }
     if (type != od::json_type::array) return FailType(value, "an array");
     od::array array;
@@ -915,32 +964,31 @@ class Parser {
     if (auto e = value.get_object().get(object)) return FailJson(e);
     const FieldDescriptor* key_field = field->message_type()->map_key();
     const FieldDescriptor* value_field = field->message_type()->map_value();
-    std::vector<std::string> keys;  // protobuf refuses a key repeated in one object
     const Reflection* reflection = message->GetReflection();
-    const int earlier_entries = reflection->FieldSize(*message, field);
+    // protobuf refuses a key written twice in one object, and otherwise lets a later entry for
+    // the same key ("1" and "+1", or the map field given twice) replace the earlier one.
+    std::unordered_set<std::string_view> written;   // simdjson keeps unescaped keys to the end
+    std::unordered_map<std::string, int> entry_of;  // by the key's value
+    for (int i = 0; i < reflection->FieldSize(*message, field); ++i) {
+      entry_of[KeyOf(reflection->GetRepeatedMessage(*message, field, i), key_field)] = i;
+    }
     for (auto member : object) {
       od::field entry_json;
       if (auto e = std::move(member).get(entry_json)) return FailJson(e);
       std::string_view key;
       if (auto e = entry_json.unescaped_key().get(key)) return FailJson(e);
-      for (const std::string& seen : keys) {
-        if (seen == key) {
-          InKey(key);
-          return Fail("map key given twice");
-        }
+      if (!written.insert(key).second) {
+        InKey(key);
+        return Fail("map key given twice");
       }
-      keys.emplace_back(key);
       Message* entry = reflection->AddMessage(message, field);
       if (!SetMapKey(key, entry, key_field)) return InKey(key);
-      // The map field given twice: a later key replaces the earlier entry, as in protobuf.
-      for (int i = 0; i < earlier_entries; ++i) {
-        if (SameKey(reflection->GetRepeatedMessage(*message, field, i), *entry, key_field)) {
-          const int last = reflection->FieldSize(*message, field) - 1;
-          reflection->SwapElements(message, field, i, last);
-          reflection->RemoveLast(message, field);
-          entry = reflection->MutableRepeatedMessage(message, field, i);
-          break;
-        }
+      const int last = reflection->FieldSize(*message, field) - 1;
+      const auto [it, is_new] = entry_of.emplace(KeyOf(*entry, key_field), last);
+      if (!is_new) {
+        reflection->SwapElements(message, field, it->second, last);
+        reflection->RemoveLast(message, field);
+        entry = reflection->MutableRepeatedMessage(message, field, it->second);
       }
       od::value item = entry_json.value();
       bool is_null;
@@ -959,23 +1007,24 @@ class Parser {
     return true;
   }
 
-  static bool SameKey(const Message& a, const Message& b, const FieldDescriptor* key_field) {
-    const Reflection* r = a.GetReflection();
+  // A map entry's key as text, to find entries with the same key.
+  static std::string KeyOf(const Message& entry, const FieldDescriptor* key_field) {
+    const Reflection* r = entry.GetReflection();
     switch (key_field->cpp_type()) {
       case FieldDescriptor::CPPTYPE_STRING:
-        return r->GetString(a, key_field) == r->GetString(b, key_field);
+        return r->GetString(entry, key_field);
       case FieldDescriptor::CPPTYPE_BOOL:
-        return r->GetBool(a, key_field) == r->GetBool(b, key_field);
+        return r->GetBool(entry, key_field) ? "true" : "false";
       case FieldDescriptor::CPPTYPE_INT32:
-        return r->GetInt32(a, key_field) == r->GetInt32(b, key_field);
+        return std::to_string(r->GetInt32(entry, key_field));
       case FieldDescriptor::CPPTYPE_INT64:
-        return r->GetInt64(a, key_field) == r->GetInt64(b, key_field);
+        return std::to_string(r->GetInt64(entry, key_field));
       case FieldDescriptor::CPPTYPE_UINT32:
-        return r->GetUInt32(a, key_field) == r->GetUInt32(b, key_field);
+        return std::to_string(r->GetUInt32(entry, key_field));
       case FieldDescriptor::CPPTYPE_UINT64:
-        return r->GetUInt64(a, key_field) == r->GetUInt64(b, key_field);
+        return std::to_string(r->GetUInt64(entry, key_field));
       default:
-        return false;
+        return {};
     }
   }
 
