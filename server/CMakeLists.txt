@@ -3,7 +3,8 @@
 add_library(radalign_api
   api/alignment_api.cc
   api/error.cc
-  api/json.cc)
+  api/json.cc
+  api/json_print.cc)
 add_library(radalign::api ALIAS radalign_api)
 # Headers are included as "api/...".
 target_include_directories(radalign_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})

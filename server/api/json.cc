@@ -1107,16 +1107,4 @@ std::optional<Error> ParseJson(std::string_view json, Message* message) {
   return ParsePadded(parser, padded, message);
 }
 
-Result<std::string> PrintJson(const google::protobuf::Message& message, JsonStyle style) {
-  google::protobuf::util::JsonPrintOptions options;
-  options.add_whitespace = style == JsonStyle::kPretty;
-  std::string out;
-  const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
-  if (!status.ok()) {
-    return Error{ErrorCode::kInternal,
-                 "printing JSON: " + std::string(status.message().data(), status.message().size())};
-  }
-  return out;
-}
-
 }  // namespace radalign::api

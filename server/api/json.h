@@ -6,27 +6,28 @@
 // times as fast (BENCHMARKS.md, "JSON parse and print"):
 //   - both names of a field, lowerCamelCase json_name and the proto name; an unknown field is an
 //     error; null is the field's default (a google.protobuf.Value holds it);
-//   - double and float: numbers, "NaN", "Infinity", "-Infinity" and numeric strings (C strtod, as
-//     protobuf); a number beyond a double's range, or one that rounds to infinity as a float, is an
-//     error; "-0" is the integer zero, so +0.0, as in protobuf;
+//   - double and float: numbers, "NaN", "Infinity", "-Infinity" and numeric strings (C strtod,
+//     as protobuf); a number beyond a double's range, or one that rounds to infinity as a float,
+//     is an error; "-0" is the integer zero, so +0.0, as in protobuf;
 //   - integers: numbers (a double only if integral) and decimal strings, range checked; enums by
 //     name, by number (any int32: proto3 enums are open) or by a declared number as a string;
 //   - a key given twice: the later value wins, messages merge, repeated fields append, a map key
 //     replaces; within one map object, or for two fields of a oneof, it is an error;
 //   - at most 100 nested objects; nothing after the top-level object; UTF-8 checked.
-// Stricter than protobuf 3.21, which accepts these (each test-pinned, StricterThanProtobuf...):
-//   - anything that is not RFC 8259 JSON: trailing commas, single quotes, bare keys, unknown
-//   escapes
+// Stricter than protobuf 3.21, which accepts these (each pinned in StricterThanProtobuf...):
+//   - what is not RFC 8259 JSON: trailing commas, single quotes, bare keys, unknown escapes
 //     such as \q, raw control characters in strings, numbers like 5. .5 -.5 00.5 0x1.8;
 //   - a bool is true or false, not the strings "true", "yes", "1", ... (also as map keys);
-//   - a repeated field is an array of non-null values: protobuf drops a null element (which would
-//     shift a track's columns), wraps a lone value or object in an array and flattens nested
-//     arrays.
+//   - a repeated field is an array of non-null values: protobuf drops a null element (which
+//     would shift a track's columns), wraps a lone value or object in an array and flattens
+//     nested arrays;
+//   - an empty key is an unknown field (protobuf ignores "": null in an array's element).
 // Errors are kInvalidArgument with one line, "path: reason" in proto field names:
 // "tracks[1].foo: unknown field", "tracks[0].sin_phi_b[3]: expected a number, got true",
 // "invalid JSON at byte 812: ..." (with the path of the field it was in, when there is one).
 //
-// PrintJson is protobuf's MessageToJsonString.
+// PrintJson writes what protobuf 3.21's MessageToJsonString writes, byte for byte, about five
+// times as fast; only the order of map entries may differ (api/json_print.cc).
 #pragma once
 
 #include <google/protobuf/message.h>
