@@ -1,5 +1,6 @@
 #include "api/alignment_api.h"
 
+#include <array>
 #include <charconv>
 #include <cmath>
 #include <exception>
@@ -9,6 +10,8 @@
 #include <utility>
 #include <vector>
 
+#include "radalign/core/bias_model.h"
+#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
@@ -94,6 +97,54 @@ MaybeError CheckSiteVector(std::string_view path, const v1::SiteVector& v) {
   return CheckFinite(Field(path, "east"), v.east());
 }
 
+MaybeError CheckNoise(std::string_view path, const v1::NoiseModel& noise) {
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(Field(path, "sigma_range_m"), noise.sigma_range_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(Field(path, "sigma_sin_phi_b"), noise.sigma_sin_phi_b()));
+  return CheckPositive(Field(path, "sigma_sin_phi_h"), noise.sigma_sin_phi_h());
+}
+
+// Known values, each at most once; whether the set is observable is core's call (it needs the
+// data).
+MaybeError CheckParameters(std::string_view path,
+                           const google::protobuf::RepeatedField<int>& parameters) {
+  constexpr int kNotSeen = -1;
+  std::array<int, v1::Parameter_ARRAYSIZE> first_at;
+  first_at.fill(kNotSeen);
+  for (int i = 0; i < parameters.size(); ++i) {
+    const int p = parameters.Get(i);
+    const std::string item = Indexed(path, static_cast<std::size_t>(i));
+    if (!v1::Parameter_IsValid(p)) return Invalid(item, "unknown value " + std::to_string(p));
+    if (p == v1::PARAMETER_UNSPECIFIED)
+      return Invalid(item, "PARAMETER_UNSPECIFIED is not a parameter");
+    if (first_at[p] != kNotSeen) {
+      return Invalid(item, v1::Parameter_Name(p) + " repeated (first at " +
+                               Indexed(path, static_cast<std::size_t>(first_at[p])) + ")");
+    }
+    first_at[p] = i;
+  }
+  return std::nullopt;
+}
+
+// The paper's fit is the default; anything of the extended model takes the extended fit.
+bool WantsExtendedFit(const v1::FitOptions& o) {
+  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
+         o.loss() != v1::SQUARED || o.has_noise();
+}
+
+// The options under which the extended fit is the paper's (extended_fit.h): the three angles,
+// squared loss, no noise model, Nelder-Mead or the closed form.
+bool IsPaperFit(const v1::FitOptions& o) {
+  if (o.parameters_size() > 0) {
+    bool angle[3] = {false, false, false};
+    for (const int p : o.parameters()) {
+      if (p > v1::BETA_A) return false;
+      angle[p - v1::EPSILON] = true;
+    }
+    if (!(angle[0] && angle[1] && angle[2])) return false;
+  }
+  return o.solver() != v1::LEVENBERG_MARQUARDT && o.loss() == v1::SQUARED && !o.has_noise();
+}
+
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
   // Proto3 enums are open: an unknown number survives parsing and must be refused here.
   if (!v1::Solver_IsValid(o.solver())) {
@@ -108,6 +159,34 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
   }
   if (!v1::TrackInput_IsValid(o.input())) {
     return Invalid(Field(path, "input"), "unknown value " + std::to_string(o.input()));
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckParameters(Field(path, "parameters"), o.parameters()));
+  if (!v1::Loss_IsValid(o.loss())) {
+    return Invalid(Field(path, "loss"), "unknown value " + std::to_string(o.loss()));
+  }
+  const std::string scale_path = Field(path, "loss_scale");
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(scale_path, o.loss_scale()));
+  if (o.loss() == v1::SQUARED && o.loss_scale() != 0.0) {
+    return Invalid(scale_path, "must be 0 (unset) with loss SQUARED, got " + Num(o.loss_scale()) +
+                                   "; the scale belongs to HUBER and CAUCHY");
+  }
+  // Zero with a robust loss is the documented default: a scale picked from the data.
+  if (o.loss_scale() < 0.0) {
+    return Invalid(scale_path, "must be > 0, or 0 (unset) for a scale picked from the data, got " +
+                                   Num(o.loss_scale()));
+  }
+  if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
+  // The extended solvers scale their own steps; these two are in radians of the paper's angles.
+  if (!IsPaperFit(o)) {
+    for (const auto& [name, value] :
+         {std::pair<std::string_view, double>{"initial_step_rad", o.initial_step_rad()},
+          {"x_tolerance_rad", o.x_tolerance_rad()}}) {
+      if (value != 0.0) {
+        return Invalid(Field(path, name),
+                       "steers the paper's Nelder-Mead only (EPSILON, TAU, BETA_A, squared loss, "
+                       "no noise); the extended solvers scale their own steps");
+      }
+    }
   }
   return std::nullopt;
 }
@@ -209,13 +288,69 @@ core::AngleBias ToCore(const v1::Bias& b) {
 
 core::Vec3 ToCore(const v1::SiteVector& v) { return core::Vec3(v.north(), v.up(), v.east()); }
 
+// The schema's enum numbers are core's Parameter indices plus one (zero is unspecified).
+static_assert(v1::EPSILON == core::Index(core::Parameter::kEpsilon) + 1);
+static_assert(v1::TAU == core::Index(core::Parameter::kTau) + 1);
+static_assert(v1::BETA_A == core::Index(core::Parameter::kBetaA) + 1);
+static_assert(v1::EPSILON_A == core::Index(core::Parameter::kEpsilonA) + 1);
+static_assert(v1::RANGE_BIAS == core::Index(core::Parameter::kRangeBias) + 1);
+static_assert(v1::RANGE_GAIN == core::Index(core::Parameter::kRangeGain) + 1);
+static_assert(v1::TIME_BIAS == core::Index(core::Parameter::kTimeBias) + 1);
+static_assert(v1::SITE_NORTH == core::Index(core::Parameter::kSiteNorth) + 1);
+static_assert(v1::SITE_UP == core::Index(core::Parameter::kSiteUp) + 1);
+static_assert(v1::SITE_EAST == core::Index(core::Parameter::kSiteEast) + 1);
+static_assert(v1::Parameter_ARRAYSIZE == core::kParameterCount + 1);
+
+core::Parameter ToCore(v1::Parameter p) { return static_cast<core::Parameter>(p - 1); }
+v1::Parameter ToProto(core::Parameter p) { return static_cast<v1::Parameter>(core::Index(p) + 1); }
+
+core::Solver ToCore(v1::Solver s) {
+  switch (s) {
+    case v1::CLOSED_FORM:
+      return core::Solver::kClosedForm;
+    case v1::LEVENBERG_MARQUARDT:
+      return core::Solver::kLevenbergMarquardt;
+    default:
+      return core::Solver::kNelderMead;
+  }
+}
+
+core::Loss ToCore(v1::Loss l) {
+  switch (l) {
+    case v1::HUBER:
+      return core::Loss::kHuber;
+    case v1::CAUCHY:
+      return core::Loss::kCauchy;
+    default:
+      return core::Loss::kSquared;
+  }
+}
+
+core::MeasurementNoise ToCore(const v1::NoiseModel& n) {
+  return {.sigma_range_m = n.sigma_range_m(),
+          .sigma_sin_phi_b = n.sigma_sin_phi_b(),
+          .sigma_sin_phi_h = n.sigma_sin_phi_h()};
+}
+
 core::FitOptions ToCore(const v1::FitOptions& o) {
   core::FitOptions out;  // its member defaults are the documented defaults of the zero fields
-  out.solver =
-      o.solver() == v1::CLOSED_FORM ? core::Solver::kClosedForm : core::Solver::kNelderMead;
+  out.solver = ToCore(o.solver());
   if (o.initial_step_rad() > 0.0) out.initial_step_rad = o.initial_step_rad();
   if (o.x_tolerance_rad() > 0.0) out.x_tolerance_rad = o.x_tolerance_rad();
   if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  return out;
+}
+
+core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_residuals) {
+  core::ExtendedFitOptions out;  // member defaults are the documented defaults
+  for (const int p : o.parameters()) out.parameters.push_back(ToCore(v1::Parameter(p)));
+  out.solver = ToCore(o.solver());
+  out.loss = ToCore(o.loss());
+  out.loss_scale = o.loss_scale();  // 0: picked from the data
+  if (o.has_noise()) out.noise = ToCore(o.noise());
+  out.paper_fit = ToCore(o);  // when the set and options are the paper's, its fit runs
+  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  out.include_residuals = include_residuals;
   return out;
 }
 
@@ -268,6 +403,18 @@ void ToProto(const core::FitTrack& t, v1::Track* out) {
   }
 }
 
+void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
+  track->set_target_id(t.target_id);
+  track->set_samples(static_cast<std::uint32_t>(t.samples));
+  track->set_rms_before_m(t.rms_before_m);
+  track->set_rms_after_m(t.rms_after_m);
+  for (const auto& r : t.residual_m) {
+    track->add_residual_north_m(r[0]);
+    track->add_residual_up_m(r[1]);
+    track->add_residual_east_m(r[2]);
+  }
+}
+
 v1::FitResponse ToProto(const core::FitSummary& s) {
   v1::FitResponse out;
   ToProto(s.solution.bias, out.mutable_bias());
@@ -281,18 +428,54 @@ v1::FitResponse ToProto(const core::FitSummary& s) {
   out.set_message(s.message);
   out.set_condition_number(s.solution.condition_number);
   out.set_objective_m2(s.solution.objective_m2);
-  for (const auto& t : s.tracks) {
-    auto* track = out.add_tracks();
-    track->set_target_id(t.target_id);
-    track->set_samples(static_cast<std::uint32_t>(t.samples));
-    track->set_rms_before_m(t.rms_before_m);
-    track->set_rms_after_m(t.rms_after_m);
-    for (const auto& r : t.residual_m) {
-      track->add_residual_north_m(r[0]);
-      track->add_residual_up_m(r[1]);
-      track->add_residual_east_m(r[2]);
-    }
+  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  return out;
+}
+
+// The extended fit's summary; the paper's fields keep their meaning (the angles among the
+// estimates, zero for an angle that is held).
+v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
+                        const std::vector<core::FitTrack>& tracks) {
+  v1::FitResponse out;
+  ToProto(core::AngleBias(s.value.head<3>()), out.mutable_bias());
+  ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
+  ToProto(s.corrected, out.mutable_corrected());
+  out.set_rms_before_m(s.rms_before_m);
+  out.set_rms_after_m(s.rms_after_m);
+  out.set_samples(static_cast<std::uint32_t>(s.samples));
+  out.set_evaluations(static_cast<std::uint32_t>(s.evaluations));
+  out.set_termination(s.termination);
+  out.set_message(s.message);
+  out.set_condition_number(s.condition_number);
+  if (!s.measurement_space) out.set_objective_m2(s.cost_after);
+  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  for (const core::Parameter p : s.parameters) {
+    v1::Estimate* e = out.add_estimates();
+    e->set_parameter(ToProto(p));
+    e->set_value(s.value[core::Index(p)]);
+    e->set_stddev(s.stddev[core::Index(p)]);
   }
+  for (Eigen::Index i = 0; i < s.correlation.rows(); ++i) {
+    for (Eigen::Index j = 0; j < s.correlation.cols(); ++j)
+      out.add_correlation(s.correlation(i, j));
+  }
+  for (const auto& w : s.warnings) out.add_warnings(w);
+  for (const auto& o : s.outliers) {
+    const core::FitTrack& track = tracks[static_cast<std::size_t>(o.track)];
+    v1::Outlier* outlier = out.add_outliers();
+    outlier->set_target_id(track.target_id);
+    outlier->set_sample(static_cast<std::uint32_t>(o.sample));
+    outlier->set_time_s(track.time_s[static_cast<std::size_t>(o.sample)]);
+    outlier->set_weight(o.weight);
+  }
+  for (const auto& f : s.flagged_tracks) {
+    v1::FlaggedTrack* flagged = out.add_flagged_tracks();
+    flagged->set_target_id(f.target_id);
+    flagged->set_outlier_fraction(f.outlier_fraction);
+    flagged->set_rms_after_m(f.rms_after_m);
+  }
+  out.set_loss_scale(s.loss_scale);
+  if (s.measurement_space) out.set_rms_normalised_after(s.rms_normalised_after);
   return out;
 }
 
@@ -418,13 +601,24 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                              std::to_string(limits.max_samples_per_run));
   }
 
-  if (request.has_noise()) {
-    RADALIGN_RETURN_IF_ERROR(CheckPositive("noise.sigma_range_m", request.noise().sigma_range_m()));
-    RADALIGN_RETURN_IF_ERROR(
-        CheckPositive("noise.sigma_sin_phi_b", request.noise().sigma_sin_phi_b()));
-    RADALIGN_RETURN_IF_ERROR(
-        CheckPositive("noise.sigma_sin_phi_h", request.noise().sigma_sin_phi_h()));
+  if (request.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise("noise", request.noise()));
+
+  RADALIGN_RETURN_IF_ERROR(
+      CheckFinite("true_bias_epsilon_a_rad", request.true_bias_epsilon_a_rad()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_range_bias_m", request.true_range_bias_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_range_gain", request.true_range_gain()));
+  if (!(request.true_range_gain() > -1.0)) {
+    return Invalid("true_range_gain", "must be > -1 (the range reads (1 + k) R + dR), got " +
+                                          Num(request.true_range_gain()));
   }
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("true_time_bias_s", request.true_time_bias_s()));
+  RADALIGN_RETURN_IF_ERROR(CheckSiteVector("true_site_offset_m", request.true_site_offset_m()));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite("outlier_fraction", request.outlier_fraction()));
+  if (!(request.outlier_fraction() >= 0.0 && request.outlier_fraction() < 1.0)) {
+    return Invalid("outlier_fraction",
+                   "must lie in [0, 1), got " + Num(request.outlier_fraction()));
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative("outlier_scale_m", request.outlier_scale_m()));
 
   if (request.monte_carlo_runs() > limits.max_simulate_runs) {
     return ResourceExhausted("monte_carlo_runs: " + std::to_string(request.monte_carlo_runs()) +
@@ -464,6 +658,13 @@ Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits)
     std::vector<core::FitTrack> tracks;
     tracks.reserve(request.tracks_size());
     for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
+    if (WantsExtendedFit(request.options())) {
+      auto summary =
+          core::FitExtended(ToCore(request.nominal()), tracks,
+                            ToCoreExtended(request.options(), request.include_residuals()));
+      if (!summary.ok()) return FromCore(summary.status());
+      return ToProto(*summary, tracks);
+    }
     auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
                                       request.include_residuals());
     if (!summary.ok()) return FromCore(summary.status());
@@ -480,6 +681,13 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
     core::Scenario scenario;
     scenario.nominal = ToCore(request.nominal());
     scenario.true_bias = ToCore(request.true_bias());
+    scenario.sensor_bias = {.epsilon_a_rad = request.true_bias_epsilon_a_rad(),
+                            .range_bias_m = request.true_range_bias_m(),
+                            .range_gain = request.true_range_gain(),
+                            .time_bias_s = request.true_time_bias_s(),
+                            .site_offset_m = ToCore(request.true_site_offset_m())};
+    scenario.outliers.fraction = request.outlier_fraction();
+    if (request.outlier_scale_m() > 0.0) scenario.outliers.scale_m = request.outlier_scale_m();
     scenario.duration_s = settings.duration_s;
     scenario.rate_hz = settings.rate_hz;
     if (request.has_noise()) {
@@ -514,6 +722,8 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
       options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
     }
     options.fit = ToCore(request.fit());
+    if (WantsExtendedFit(request.fit()))
+      options.extended_fit = ToCoreExtended(request.fit(), false);
     options.threads = control.threads;
     options.cancel = control.cancel;
     options.progress = control.progress;
@@ -534,6 +744,14 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
       ToProto(p.mean_error, point->mutable_mean_error());
       ToProto(p.crlb_stddev, point->mutable_crlb_stddev());
       point->set_samples(static_cast<std::uint32_t>(p.samples));
+      for (const auto& e : p.parameters) {
+        v1::ParameterStatistics* stats = point->add_parameters();
+        stats->set_parameter(ToProto(e.parameter));
+        stats->set_rms_error(e.rms_error);
+        stats->set_mean_error(e.mean_error);
+        stats->set_crlb_stddev(e.crlb_stddev);
+        stats->set_efficiency(e.efficiency);
+      }
     }
     const core::FirstRun& first = result->first_run;
     if (request.include_tracks()) {

@@ -1,0 +1,905 @@
+#!/usr/bin/env python3
+"""End-to-end tests of radalign-server over its real transports (issue 3, "Tests / End-to-end").
+
+Starts the built server on free loopback ports and talks to it the way users do: a grpcio client
+with stubs that protoc generates here at test time, curl for HTTP/JSON, the `radalign` CLI,
+promtool and a real Prometheus server. Debian packages only (python3-grpcio, grpc-proto,
+protobuf-compiler-grpc, curl, prometheus); run with /usr/bin/python3.
+
+usage: e2e_test.py --server BIN --cli BIN --vectors DIR --proto DIR [unittest options]
+"""
+import argparse
+import glob
+import json
+import math
+import os
+import queue
+import re
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import unittest
+import urllib.parse
+import urllib.request
+
+import grpc
+from google.protobuf import descriptor_pb2, json_format
+
+ARGS = None  # the command line: binaries and directories
+PB = None  # the generated modules (generate_stubs)
+SERVER = None  # the server that every test class except ShutdownTest shares
+
+ARCSEC_PER_RAD = 648000.0 / math.pi
+NOISELESS_TOL_ARCSEC = 1e-3  # vectors/README.md
+NOISY_TOL_ARCSEC = 1e-2
+RMS_REL_TOL = 1e-6
+RMS_ABS_TOL_M = 1e-3
+GRPC_PROTO_DIR = "/usr/share/grpc-proto"  # Debian grpc-proto: health and reflection definitions
+# Debian golang-github-gogo-googleapis-dev: google.rpc.Status and BadRequest (error details).
+GOOGLEAPIS_DIR = "/usr/share/gocode/src/github.com/gogo/googleapis"
+SERVICE = "radalign.v1.AlignmentService"
+START_TIMEOUT_S = 30  # to the "listening on" lines
+CALL_TIMEOUT_S = 60  # any one gRPC call or HTTP exchange
+EXIT_TIMEOUT_S = 60  # from SIGTERM to exit, drain included
+PROMETHEUS_TIMEOUT_S = 60  # from start to the target being up with the counters
+BIAS_KEYS = ("epsilonRad", "tauRad", "betaARad")
+GRPC_CODE = {c.name: int(c.value[0]) for c in grpc.StatusCode}  # "INVALID_ARGUMENT" -> 3
+CURL_COULDNT_CONNECT = 7
+
+
+def go_code(name):
+    """The grpc_code label of go-grpc-prometheus: Go's codes.Code names ("InvalidArgument")."""
+    if name in ("OK", "CANCELLED"):
+        return {"OK": "OK", "CANCELLED": "Canceled"}[name]
+    return "".join(word.capitalize() for word in name.split("_"))
+
+
+
+def generate_stubs(out_dir):
+    """protoc + grpc_python_plugin for radalign.v1, the standard health and reflection, and the
+    google.rpc error details."""
+    protos = ["radalign/v1/alignment.proto", "grpc/health/v1/health.proto",
+              "grpc/reflection/v1alpha/reflection.proto", "google/rpc/status.proto",
+              "google/rpc/error_details.proto"]
+    subprocess.run(["protoc", f"-I{ARGS.proto}", f"-I{GRPC_PROTO_DIR}", f"-I{GOOGLEAPIS_DIR}",
+                    f"--python_out={out_dir}",
+                    f"--grpc_python_out={out_dir}",
+                    "--plugin=protoc-gen-grpc_python=/usr/bin/grpc_python_plugin", *protos],
+                   check=True, timeout=60)
+    sys.path.insert(0, out_dir)
+    # The standard definitions live in package grpc.*, which grpcio's own package `grpc` owns:
+    # let it find the generated grpc/health and grpc/reflection beside its modules.
+    grpc.__path__.append(os.path.join(out_dir, "grpc"))
+    from radalign.v1 import alignment_pb2, alignment_pb2_grpc  # noqa: E402
+    from grpc.health.v1 import health_pb2, health_pb2_grpc  # noqa: E402
+    from grpc.reflection.v1alpha import reflection_pb2, reflection_pb2_grpc  # noqa: E402
+    from google.rpc import error_details_pb2, status_pb2  # noqa: E402 (namespace package)
+    return argparse.Namespace(alignment=alignment_pb2, alignment_grpc=alignment_pb2_grpc,
+                              rpc_status=status_pb2, rpc_details=error_details_pb2,
+                              health=health_pb2, health_grpc=health_pb2_grpc,
+                              reflection=reflection_pb2, reflection_grpc=reflection_pb2_grpc)
+
+
+def load_vector(path):
+    with open(path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def fit_vectors():
+    files = sorted(glob.glob(os.path.join(ARGS.vectors, "fit_*.json")))
+    if len(files) < 2:
+        raise AssertionError(f"expected the shared fit vectors in {ARGS.vectors}")
+    return files
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Server:
+    """radalign-server on free loopback ports; its output is kept for failure messages."""
+
+    LISTEN = re.compile(r"^(grpc|http) listening on (\S+):(\d+)\s*$")
+
+    def __init__(self, *extra_args, env=None):
+        """Listens on free ports given by flags, or by `env` (RADALIGN_*_LISTEN) when given."""
+        self.log_dir = tempfile.TemporaryDirectory(prefix="radalign_e2e_server_")
+        self.stderr_path = os.path.join(self.log_dir.name, "stderr")
+        self.stdout_lines = []
+        self.ports = {}
+        ready = threading.Event()
+        with open(self.stderr_path, "wb") as stderr:
+            listen = [] if env else ["--grpc-listen", "127.0.0.1:0", "--http-listen", "127.0.0.1:0"]
+            self.proc = subprocess.Popen(
+                [ARGS.server, *listen, *extra_args], stdin=subprocess.DEVNULL,
+                stdout=subprocess.PIPE, stderr=stderr, text=True, bufsize=1,
+                env=None if env is None else dict(os.environ, **env))
+
+        def drain():  # always read stdout, so that request logs can never fill the pipe
+            for line in self.proc.stdout:
+                self.stdout_lines.append(line)
+                match = self.LISTEN.match(line)
+                if match:
+                    self.ports[match.group(1)] = (match.group(2), int(match.group(3)))
+                    if len(self.ports) == 2:
+                        ready.set()
+            ready.set()  # end of output: the process is gone
+
+        self.reader = threading.Thread(target=drain, daemon=True)
+        self.reader.start()
+        if not ready.wait(START_TIMEOUT_S) or len(self.ports) < 2:
+            output = self.output()
+            self.kill()
+            raise AssertionError(f"server did not print both listening lines within "
+                                 f"{START_TIMEOUT_S} s; output:\n{output}")
+        host, port = self.ports["grpc"]
+        self.grpc_address = f"{host}:{port}"
+        host, port = self.ports["http"]
+        self.http_port = port
+        self.http_url = f"http://{host}:{port}"
+        self.channel = grpc.insecure_channel(
+            self.grpc_address, options=[("grpc.max_receive_message_length", -1)])
+        self.alignment = PB.alignment_grpc.AlignmentServiceStub(self.channel)
+        self.health = PB.health_grpc.HealthStub(self.channel)
+
+    def stderr(self):
+        try:
+            with open(self.stderr_path, encoding="utf-8", errors="replace") as f:
+                return f.read()
+        except OSError:
+            return ""
+
+    def output(self):
+        stderr = self.stderr()
+        return "stdout:\n" + "".join(self.stdout_lines)[-4000:] + "\nstderr:\n" + stderr[-4000:]
+
+    def terminate(self, timeout_s=EXIT_TIMEOUT_S):
+        """SIGTERM and wait; the exit status, or None if it had to be killed."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        try:
+            return self.proc.wait(timeout_s)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            return None
+        finally:
+            self.channel.close()
+
+    def kill(self):
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(10)
+        self.reader.join(5)
+        self.proc.stdout.close()
+
+    def close(self):
+        self.kill()
+        self.log_dir.cleanup()
+
+
+class CurlError(AssertionError):
+    def __init__(self, message, returncode):
+        super().__init__(message)
+        self.returncode = returncode
+
+
+class HttpReply:
+    def __init__(self, status, content_type, body):
+        self.status, self.content_type, self.body = status, content_type, body
+
+    def json(self):
+        return json.loads(self.body)
+
+
+def curl(url, method="GET", body=None, content_type="application/json", timeout_s=CALL_TIMEOUT_S):
+    """One exchange with curl; raises when curl itself fails (no connection, timeout)."""
+    with tempfile.TemporaryDirectory(prefix="radalign_e2e_curl_") as tmp:
+        out = os.path.join(tmp, "body")
+        cmd = ["curl", "-sS", "--max-time", str(timeout_s), "-o", out,
+               "-w", "%{http_code}\\n%{content_type}", "-X", method, url]
+        if body is not None:
+            data = os.path.join(tmp, "request")
+            with open(data, "wb") as f:
+                f.write(body if isinstance(body, bytes) else body.encode())
+            cmd += ["--data-binary", f"@{data}", "-H", "Expect:"]
+            if content_type is not None:
+                cmd += ["-H", f"content-type: {content_type}"]
+        result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s + 10,
+                                check=False)
+        if result.returncode != 0:
+            raise CurlError(f"curl {method} {url}: exit {result.returncode}: {result.stderr}",
+                            result.returncode)
+        status, _, ctype = result.stdout.partition("\n")
+        with open(out, "rb") as f:
+            return HttpReply(int(status), ctype, f.read().decode())
+
+
+def parse_metrics(text):
+    """Prometheus text format -> [(name, {label: value}, float)]."""
+    samples = []
+    label = re.compile(r'\s*([a-zA-Z_][a-zA-Z0-9_]*)="((?:[^"\\]|\\.)*)"\s*,?')
+    for line in text.splitlines():
+        if not line or line.startswith("#"):
+            continue
+        match = re.match(r"([a-zA-Z_:][a-zA-Z0-9_:]*)(\{.*\})?\s+(\S+)", line)
+        if not match:
+            raise AssertionError(f"not a sample line: {line!r}")
+        labels = dict(label.findall(match.group(2)[1:-1])) if match.group(2) else {}
+        samples.append((match.group(1), labels, float(match.group(3))))
+    return samples
+
+
+def metric_value(samples, name, **labels):
+    """The sum over the samples of `name` whose labels include `labels`."""
+    return sum(v for n, l, v in samples
+               if n == name and all(l.get(k) == str(x) for k, x in labels.items()))
+
+
+def paper_simulate_request(runs, include_tracks=True):
+    """The paper's scenario as the CLI prints it, so that all transports send the same."""
+    result = subprocess.run([ARGS.cli, "simulate", "--paper", "--runs", str(runs),
+                             "--print-request"], capture_output=True, text=True, timeout=60,
+                            check=True)
+    request = json.loads(result.stdout)
+    if not include_tracks:
+        request.pop("includeTracks", None)
+    return request
+
+
+class ServerTestCase(unittest.TestCase):
+    def setUp(self):
+        if SERVER is None or SERVER.proc.poll() is not None:
+            self.fail("the shared server is not running" +
+                      ("" if SERVER is None else "; output:\n" + SERVER.output()))
+        self.server = SERVER
+
+    def grpc_fit(self, request_json):
+        request = json_format.ParseDict(request_json, PB.alignment.FitRequest())
+        return self.server.alignment.Fit(request, timeout=CALL_TIMEOUT_S)
+
+    def http_post(self, route, body, **kwargs):
+        if not isinstance(body, (str, bytes)):
+            body = json.dumps(body)
+        return curl(self.server.http_url + route, "POST", body, **kwargs)
+
+    def assert_grpc_error(self, call, code, *fragments):
+        with self.assertRaises(grpc.RpcError) as raised:
+            call()
+        error = raised.exception
+        self.assertEqual(error.code(), code, error.details())
+        for fragment in fragments:
+            self.assertIn(fragment, error.details())
+        return error.details()
+
+    def assert_http_error(self, reply, status, code, *fragments):
+        """The HTTP error contract: the status and {"code", "message", "details"}."""
+        self.assertEqual(reply.status, status, reply.body)
+        self.assertTrue(reply.content_type.startswith("application/json"), reply.content_type)
+        body = reply.json()
+        self.assertEqual(body["code"], GRPC_CODE[code], body)
+        self.assertIsInstance(body["message"], str)
+        self.assertIsInstance(body["details"], list)
+        for fragment in fragments:
+            self.assertIn(fragment, body["message"])
+        return body["message"]
+
+
+class FitTest(ServerTestCase):
+    def test_grpc_fit_reaches_every_vectors_answer(self):
+        for path in fit_vectors():
+            with self.subTest(vector=os.path.basename(path)):
+                case = load_vector(path)
+                expected = case["expected"]
+                response = self.grpc_fit(case["request"])
+                tol = NOISELESS_TOL_ARCSEC if "noiseless" in path else NOISY_TOL_ARCSEC
+                got = json_format.MessageToDict(response.bias)
+                for key in BIAS_KEYS:
+                    error_arcsec = abs(got.get(key, 0.0) - expected["biasRad"][key])
+                    self.assertLess(error_arcsec * ARCSEC_PER_RAD, tol, key)
+                self.assertEqual(response.samples, expected["samples"])
+                self.assertAlmostEqual(response.rms_before_m, expected["rmsBeforeM"],
+                                       delta=RMS_REL_TOL * expected["rmsBeforeM"])
+                self.assertAlmostEqual(response.rms_after_m, expected["rmsAfterM"],
+                                       delta=RMS_REL_TOL * expected["rmsAfterM"] + RMS_ABS_TOL_M)
+                self.assertEqual(len(response.tracks), len(case["request"]["tracks"]))
+
+    def test_http_gives_the_same_answers_as_grpc(self):
+        for path in fit_vectors():
+            with self.subTest(vector=os.path.basename(path)):
+                request = load_vector(path)["request"]
+                over_grpc = self.grpc_fit(request)
+                reply = self.http_post("/v1/alignment:fit", request)
+                self.assertEqual(reply.status, 200, reply.body)
+                self.assertTrue(reply.content_type.startswith("application/json"),
+                                reply.content_type)
+                body = reply.json()
+                for key in BIAS_KEYS:  # identical, not merely close: the same computation
+                    self.assertEqual(body["bias"].get(key, 0.0),
+                                     json_format.MessageToDict(over_grpc.bias).get(key, 0.0), key)
+                over_http = json_format.Parse(reply.body, PB.alignment.FitResponse())
+                self.assertEqual(over_http, over_grpc)
+
+    def test_snake_case_names_are_accepted_over_http(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        snake = json_format.MessageToDict(json_format.ParseDict(request, PB.alignment.FitRequest()),
+                                          preserving_proto_field_name=True)
+        self.assertIn("range_m", snake["tracks"][0])
+        reply = self.http_post("/v1/alignment:fit", snake)
+        self.assertEqual(reply.status, 200, reply.body)
+        self.assertEqual(json_format.Parse(reply.body, PB.alignment.FitResponse()),
+                         self.grpc_fit(request))
+
+
+class SimulateTest(ServerTestCase):
+    def test_simulate_over_both_transports(self):
+        request_json = paper_simulate_request(runs=4)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        over_grpc = self.server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+        self.assertEqual(len(over_grpc.rms_vs_time), len(request.report_times_s))
+        self.assertEqual([p.time_s for p in over_grpc.rms_vs_time], list(request.report_times_s))
+        self.assertEqual(len(over_grpc.targets), 4)
+        self.assertEqual(len(over_grpc.tracks), 4)  # include_tracks
+        self.assertEqual(len(over_grpc.fit_request.tracks), 4)
+
+        reply = self.http_post("/v1/scenarios:simulate", request_json)
+        self.assertEqual(reply.status, 200, reply.body[:500])
+        over_http = json_format.Parse(reply.body, PB.alignment.SimulateResponse())
+        self.assertEqual(over_http, over_grpc)  # seeded: the same runs on either transport
+
+        # Run 0's tracks, sent back to Fit, give the bias the data was made with, to within
+        # what the noise allows: the paper's floor of half the misalignment.
+        fit = self.server.alignment.Fit(over_grpc.fit_request, timeout=CALL_TIMEOUT_S)
+        truth = request.true_bias
+        error = math.hypot(fit.bias.epsilon_rad - truth.epsilon_rad,
+                           fit.bias.tau_rad - truth.tau_rad, fit.bias.beta_a_rad - truth.beta_a_rad)
+        misalignment = math.hypot(truth.epsilon_rad, truth.tau_rad, truth.beta_a_rad)
+        self.assertLess(error, misalignment / 2)
+
+
+class OperationsTest(ServerTestCase):
+    def test_grpc_health_is_serving(self):
+        response = self.server.health.Check(PB.health.HealthCheckRequest(service=""),
+                                            timeout=CALL_TIMEOUT_S)
+        self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
+
+    def test_http_probes_answer_200(self):
+        for route in ("/healthz", "/readyz"):
+            with self.subTest(route=route):
+                self.assertEqual(curl(self.server.http_url + route).status, 200)
+
+    def test_http_keeps_the_connection_alive(self):
+        url = self.server.http_url + "/healthz"
+        result = subprocess.run(["curl", "-sS", "--max-time", "30", "-o", "/dev/null", "-o",
+                                 "/dev/null", "-w", "%{http_code} %{num_connects}\\n", url, url],
+                                capture_output=True, text=True, timeout=40, check=False)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        self.assertEqual(result.stdout.split("\n")[:2], ["200 1", "200 0"])  # one connection
+
+    def test_one_log_line_per_request(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        before = self.server.stderr().count("\n")
+        self.grpc_fit(request)
+        self.assertEqual(self.http_post("/v1/alignment:fit", request).status, 200)
+        deadline = time.monotonic() + 10
+        while True:
+            lines = self.server.stderr().splitlines()[before:]
+            if len(lines) >= 2 or time.monotonic() > deadline:
+                break
+            time.sleep(0.05)
+        fits = [dict(re.findall(r'(\w+)=("(?:[^"\\]|\\.)*"|\S*)', line)) for line in lines]
+        self.assertEqual(len(fits), 2, lines)
+        for fields, transport in zip(fits, ("grpc", "http")):
+            self.assertEqual(fields.get("transport"), transport, fields)
+            self.assertEqual(fields.get("samples"), "1200", fields)
+            self.assertEqual(fields.get("code"), "OK", fields)
+            self.assertGreater(float(fields.get("duration_ms", "-1")), 0, fields)
+
+    def reflect(self, **request_fields):
+        stub = PB.reflection_grpc.ServerReflectionStub(self.server.channel)
+        request = PB.reflection.ServerReflectionRequest(**request_fields)
+        responses = list(stub.ServerReflectionInfo(iter([request]), timeout=CALL_TIMEOUT_S))
+        self.assertEqual(len(responses), 1)
+        return responses[0]
+
+    def test_reflection_lists_and_describes_the_service(self):
+        listed = self.reflect(list_services="")
+        names = {s.name for s in listed.list_services_response.service}
+        self.assertIn(SERVICE, names)
+        self.assertIn("grpc.health.v1.Health", names)
+
+        described = self.reflect(file_containing_symbol=SERVICE)
+        files = [descriptor_pb2.FileDescriptorProto.FromString(b)
+                 for b in described.file_descriptor_response.file_descriptor_proto]
+        services = {f"{f.package}.{s.name}": {m.name for m in s.method}
+                    for f in files for s in f.service}
+        self.assertEqual(services.get(SERVICE), {"Fit", "Simulate"}, services)
+
+
+def bad_fit_requests():
+    """(name, request JSON, fragments the message must hold) for the validation rules."""
+    base = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+
+    def variant(change):
+        request = json.loads(json.dumps(base))
+        change(request)
+        return request
+
+    def sin_over_one(r):
+        r["tracks"][2]["sinPhiB"][17] = 1.5
+
+    def negative_range(r):
+        r["tracks"][0]["rangeM"][3] = -1.0
+
+    def short_array(r):
+        del r["tracks"][1]["sinPhiB"][5]
+
+    def time_backwards(r):
+        r["tracks"][3]["timeS"][10] = r["tracks"][3]["timeS"][9] - 1.0
+
+    return [
+        ("|sin| > 1", variant(sin_over_one), ["tracks[2].sin_phi_b[17]"]),
+        ("range <= 0", variant(negative_range), ["tracks[0].range_m[3]"]),
+        ("unequal lengths", variant(short_array), ["tracks[1].sin_phi_b"]),
+        ("time decreasing", variant(time_backwards), ["tracks[3].time_s[10]"]),
+    ]
+
+
+class ErrorTest(ServerTestCase):
+    def test_bad_fit_requests_name_the_field_on_both_transports(self):
+        for name, request, fragments in bad_fit_requests():
+            with self.subTest(case=name):
+                grpc_message = self.assert_grpc_error(lambda: self.grpc_fit(request),
+                                                      grpc.StatusCode.INVALID_ARGUMENT, *fragments)
+                reply = self.http_post("/v1/alignment:fit", request)
+                http_message = self.assert_http_error(reply, 400, "INVALID_ARGUMENT", *fragments)
+                self.assertEqual(http_message, grpc_message)  # one error, mapped per transport
+
+    def test_field_violations_in_the_details_of_both_transports(self):
+        name, request, (field,) = bad_fit_requests()[0]
+        with self.assertRaises(grpc.RpcError) as raised:
+            self.grpc_fit(request)
+        trailers = dict(raised.exception.trailing_metadata() or ())
+        self.assertIn("grpc-status-details-bin", trailers, name)
+        status = PB.rpc_status.Status.FromString(trailers["grpc-status-details-bin"])
+        self.assertEqual(status.code, GRPC_CODE["INVALID_ARGUMENT"])
+        self.assertEqual(status.message, raised.exception.details())
+        self.assertEqual(len(status.details), 1)
+        bad_request = PB.rpc_details.BadRequest()
+        self.assertTrue(status.details[0].Unpack(bad_request), status.details[0].type_url)
+        self.assertEqual([v.field for v in bad_request.field_violations], [field])
+        self.assertEqual(bad_request.field_violations[0].description, "|value| > 1")
+
+        body = self.http_post("/v1/alignment:fit", request).json()
+        self.assertEqual(len(body["details"]), 1)
+        detail = dict(body["details"][0])
+        self.assertEqual(detail.pop("@type"), "type.googleapis.com/google.rpc.BadRequest")
+        self.assertEqual(detail, json_format.MessageToDict(bad_request))
+
+    def test_over_a_request_limit_is_resource_exhausted(self):
+        request_json = paper_simulate_request(runs=1)
+        request_json["monteCarloRuns"] = 1_000_000
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        self.assert_grpc_error(lambda: self.server.alignment.Simulate(request,
+                                                                      timeout=CALL_TIMEOUT_S),
+                               grpc.StatusCode.RESOURCE_EXHAUSTED, "monte_carlo_runs")
+        reply = self.http_post("/v1/scenarios:simulate", request_json)
+        self.assert_http_error(reply, 429, "RESOURCE_EXHAUSTED", "monte_carlo_runs")
+
+    def test_http_body_errors(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        unknown = json.loads(json.dumps(request))
+        unknown["tracks"][2]["rangeMeters"] = []
+        self.assert_http_error(self.http_post("/v1/alignment:fit", unknown), 400,
+                               "INVALID_ARGUMENT", "rangeMeters")
+        self.assert_http_error(self.http_post("/v1/alignment:fit", '{"tracks": ['), 400,
+                               "INVALID_ARGUMENT")
+        self.assert_http_error(self.http_post("/v1/alignment:fit", '{"options": {"solver": "X"}}'),
+                               400, "INVALID_ARGUMENT", "options.solver")
+        reply = self.http_post("/v1/alignment:fit", json.dumps(request), content_type="text/plain")
+        self.assertEqual(reply.status, 415, reply.body)
+        self.assertEqual(reply.json()["code"], GRPC_CODE["INVALID_ARGUMENT"], reply.body)
+
+    def test_http_routes_and_methods(self):
+        self.assert_http_error(curl(self.server.http_url + "/v1/nothing:here", "POST", "{}"), 404,
+                               "NOT_FOUND")
+        self.assert_http_error(curl(self.server.http_url + "/nothing"), 404, "NOT_FOUND")
+        reply = curl(self.server.http_url + "/v1/alignment:fit")  # GET
+        self.assertEqual(reply.status, 405, reply.body)
+        self.assertIn("code", reply.json())
+        reply = curl(self.server.http_url + "/metrics", "POST", "{}")
+        self.assertEqual(reply.status, 405, reply.body)
+
+    def test_over_the_size_limit(self):
+        # The default limit is 64 MiB on both transports (issue 3); one byte more of a body.
+        limit = 64 << 20
+        reply = self.http_post("/v1/alignment:fit", b" " * (limit + 1) + b"{}")
+        self.assert_http_error(reply, 413, "RESOURCE_EXHAUSTED")
+        # gRPC: a payload over the receive limit is refused before it is parsed.
+        raw = self.server.channel.unary_unary(f"/{SERVICE}/Fit",
+                                              request_serializer=lambda b: b,
+                                              response_deserializer=lambda b: b)
+        self.assert_grpc_error(lambda: raw(b"\0" * (limit + 1), timeout=CALL_TIMEOUT_S),
+                               grpc.StatusCode.RESOURCE_EXHAUSTED)
+
+
+class MetricsTest(ServerTestCase):
+    def scrape(self):
+        reply = curl(self.server.http_url + "/metrics")
+        self.assertEqual(reply.status, 200)
+        self.assertTrue(reply.content_type.startswith("text/plain"), reply.content_type)
+        self.assertIn("version=0.0.4", reply.content_type)
+        return reply.body
+
+    def test_promtool_passes_and_counters_count(self):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"]
+        before = parse_metrics(self.scrape())
+        for _ in range(2):
+            self.grpc_fit(request)
+        self.assert_grpc_error(lambda: self.grpc_fit(bad_fit_requests()[0][1]),
+                               grpc.StatusCode.INVALID_ARGUMENT)
+        self.assertEqual(self.http_post("/v1/alignment:fit", request).status, 200)
+        self.assertEqual(self.http_post("/v1/alignment:fit", "{").status, 400)
+        text = self.scrape()
+        after = parse_metrics(text)
+
+        check = subprocess.run(["promtool", "check", "metrics"], input=text, capture_output=True,
+                               text=True, timeout=60, check=False)
+        self.assertEqual(check.returncode, 0, check.stdout + check.stderr)
+
+        def delta(name, **labels):
+            return metric_value(after, name, **labels) - metric_value(before, name, **labels)
+
+        fit = {"grpc_service": SERVICE, "grpc_method": "Fit", "grpc_type": "unary"}
+        self.assertEqual(delta("grpc_server_started_total", **fit), 3)
+        self.assertEqual(delta("grpc_server_handled_total", grpc_code="OK", **fit), 2)
+        self.assertEqual(
+            delta("grpc_server_handled_total", grpc_code=go_code("INVALID_ARGUMENT"), **fit), 1)
+        self.assertEqual(delta("grpc_server_handling_seconds_count", **fit), 3)
+        route = {"method": "POST", "route": "/v1/alignment:fit"}
+        self.assertEqual(delta("http_requests_total", code="200", **route), 1)
+        self.assertEqual(delta("http_requests_total", code="400", **route), 1)
+        self.assertEqual(delta("http_request_duration_seconds_count", **route), 2)
+        # Label sets are resolved at start-up: a method not yet called is already there at 0.
+        names = {(n, l.get("grpc_method"), l.get("grpc_code")) for n, l, _ in after}
+        self.assertIn(("grpc_server_handled_total", "Simulate", go_code("DEADLINE_EXCEEDED")),
+                      names)
+
+    def test_prometheus_scrapes_the_service(self):
+        self.grpc_fit(load_vector(os.path.join(ARGS.vectors, "fit_noiseless.json"))["request"])
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_prometheus_") as tmp:
+            config = os.path.join(tmp, "prometheus.yml")
+            with open(config, "w", encoding="utf-8") as f:
+                f.write("global:\n  scrape_interval: 1s\n  scrape_timeout: 1s\n"
+                        "scrape_configs:\n  - job_name: radalign\n    static_configs:\n"
+                        f"      - targets: ['127.0.0.1:{self.server.http_port}']\n")
+            port = free_port()
+            with open(os.path.join(tmp, "log"), "wb") as log:
+                prometheus = subprocess.Popen(
+                    ["prometheus", f"--config.file={config}",
+                     f"--storage.tsdb.path={os.path.join(tmp, 'data')}",
+                     f"--web.listen-address=127.0.0.1:{port}"],
+                    stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT)
+            try:
+                api = f"http://127.0.0.1:{port}/api/v1/"
+                target = self.poll(lambda: self.target_up(api), "the radalign target up")
+                self.assertEqual(target["scrapeUrl"],
+                                 f"http://127.0.0.1:{self.server.http_port}/metrics")
+                query = ('grpc_server_handled_total{job="radalign",grpc_method="Fit",'
+                         'grpc_code="OK"}')
+                result = self.poll(lambda: self.query(api, query), "the Fit counter in a query")
+                self.assertGreaterEqual(float(result[0]["value"][1]), 1)
+                http = self.poll(lambda: self.query(api, 'http_requests_total{job="radalign"}'),
+                                 "the HTTP counter in a query")
+                self.assertIn("/metrics", {r["metric"].get("route") for r in http})
+            except AssertionError:
+                with open(os.path.join(tmp, "log"), encoding="utf-8", errors="replace") as f:
+                    sys.stderr.write("prometheus log:\n" + f.read()[-3000:])
+                raise
+            finally:
+                prometheus.terminate()
+                try:
+                    prometheus.wait(20)
+                except subprocess.TimeoutExpired:
+                    prometheus.kill()
+                    prometheus.wait(10)
+
+    @staticmethod
+    def poll(get, what):
+        deadline = time.monotonic() + PROMETHEUS_TIMEOUT_S
+        last_error = None
+        while time.monotonic() < deadline:
+            try:
+                value = get()
+                if value:
+                    return value
+            except OSError as error:  # not listening yet
+                last_error = error
+            time.sleep(0.5)
+        raise AssertionError(f"no {what} within {PROMETHEUS_TIMEOUT_S} s ({last_error})")
+
+    @staticmethod
+    def get_json(url):
+        with urllib.request.urlopen(url, timeout=10) as reply:
+            body = json.load(reply)
+        if body.get("status") != "success":
+            raise AssertionError(body)
+        return body["data"]
+
+    def target_up(self, api):
+        for target in self.get_json(api + "targets")["activeTargets"]:
+            if target["labels"].get("job") == "radalign" and target["health"] == "up":
+                return target
+        return None
+
+    def query(self, api, expression):
+        return self.get_json(api + "query?" + urllib.parse.urlencode({"query": expression}))[
+            "result"]
+
+
+class CliTest(ServerTestCase):
+    def cli(self, *args, timeout=CALL_TIMEOUT_S):
+        return subprocess.run([ARGS.cli, *args], capture_output=True, text=True,
+                              timeout=timeout, check=False)
+
+    def transports(self):
+        return [["--local"], ["--grpc", self.server.grpc_address], ["--http", self.server.http_url]]
+
+    def test_the_same_json_over_every_transport(self):
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            fit = os.path.join(tmp, "fit.json")
+            with open(fit, "w", encoding="utf-8") as f:
+                json.dump(load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"],
+                          f)
+            outputs = {}
+            for transport in self.transports():
+                result = self.cli("fit", *transport, fit)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                outputs[transport[0]] = result.stdout
+            self.assertIn("biasStddev", outputs["--local"])
+            self.assertEqual(outputs["--grpc"], outputs["--local"])
+            self.assertEqual(outputs["--http"], outputs["--local"])
+
+            simulate = os.path.join(tmp, "simulate.json")
+            with open(simulate, "w", encoding="utf-8") as f:
+                json.dump(paper_simulate_request(runs=3), f)
+            outputs = {}
+            for transport in self.transports():
+                result = self.cli("simulate", *transport, simulate)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                outputs[transport[0]] = result.stdout
+            self.assertIn("rmsVsTime", outputs["--local"])
+            self.assertEqual(outputs["--grpc"], outputs["--local"])
+            self.assertEqual(outputs["--http"], outputs["--local"])
+
+    def test_bad_input_reads_the_same_over_every_transport(self):
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            bad = os.path.join(tmp, "bad.json")
+            with open(bad, "w", encoding="utf-8") as f:
+                json.dump(bad_fit_requests()[0][1], f)
+            lines = {}
+            for transport in self.transports():
+                result = self.cli("fit", *transport, bad)
+                self.assertEqual(result.returncode, 2, result.stderr)
+                self.assertEqual(result.stdout, "")
+                lines[transport[0]] = result.stderr
+            self.assertIn("tracks[2].sin_phi_b[17]", lines["--local"])
+            self.assertEqual(len(lines["--local"].splitlines()), 1)
+            self.assertEqual(lines["--grpc"], lines["--local"])
+            self.assertEqual(lines["--http"], lines["--local"])
+
+    def test_health_command(self):
+        for transport in self.transports()[1:]:
+            with self.subTest(transport=transport[0]):
+                result = self.cli("health", *transport)
+                self.assertEqual(result.returncode, 0, result.stderr)
+                self.assertIn("SERVING", result.stdout)
+                self.assertNotIn("NOT_SERVING", result.stdout)
+
+    def test_ctrl_c_cancels_a_remote_simulate(self):
+        with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
+            long_run = os.path.join(tmp, "simulate.json")
+            with open(long_run, "w", encoding="utf-8") as f:  # minutes of Monte Carlo
+                json.dump(paper_simulate_request(runs=20_000, include_tracks=False), f)
+            for transport in self.transports()[1:]:
+                with self.subTest(transport=transport[0]):
+                    self.interrupt_simulate(transport, long_run)
+
+    def interrupt_simulate(self, transport, request_path):
+        server = self.server
+        before = parse_metrics(curl(server.http_url + "/metrics").body)
+        proc = subprocess.Popen([ARGS.cli, "simulate", *transport, request_path],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            wait_for_in_flight(server, **{transport[0][2:]: 1})
+            proc.send_signal(signal.SIGINT)
+            stdout, stderr = proc.communicate(timeout=CALL_TIMEOUT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.communicate(timeout=10)
+        self.assertEqual(proc.returncode, 130, stderr)
+        self.assertIn("interrupted", stderr)
+        self.assertEqual(stdout, "")
+        # The server stops the Monte Carlo (else the other tests would queue behind 20,000 runs):
+        # nothing stays in flight.
+        wait_for_in_flight(server, grpc=0, http=0)
+        if transport[0] == "--grpc":
+            after = parse_metrics(curl(server.http_url + "/metrics").body)
+            simulate = {"grpc_method": "Simulate", "grpc_code": go_code("CANCELLED")}
+            self.assertEqual(metric_value(after, "grpc_server_handled_total", **simulate) -
+                             metric_value(before, "grpc_server_handled_total", **simulate), 1)
+
+
+def wait_for_in_flight(server, **want):
+    """Until radalign_requests_in_flight{transport=T} equals want[T] for each T given."""
+    deadline = time.monotonic() + CALL_TIMEOUT_S
+    while True:
+        samples = parse_metrics(curl(server.http_url + "/metrics").body)
+        now = {t: metric_value(samples, "radalign_requests_in_flight", transport=t) for t in want}
+        if now == want:
+            return
+        if time.monotonic() > deadline:
+            raise AssertionError(f"requests in flight {now}, not {want}, after {CALL_TIMEOUT_S} s")
+        time.sleep(0.05)
+
+
+class StartupTest(unittest.TestCase):
+    def test_environment_sets_the_listen_addresses(self):
+        server = Server(env={"RADALIGN_GRPC_LISTEN": "127.0.0.1:0",
+                             "RADALIGN_HTTP_LISTEN": "127.0.0.1:0"})
+        self.addCleanup(server.close)
+        self.assertEqual(curl(server.http_url + "/healthz").status, 200)
+        response = server.health.Check(PB.health.HealthCheckRequest(), timeout=CALL_TIMEOUT_S)
+        self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def test_help_lists_every_setting(self):
+        result = subprocess.run([ARGS.server, "--help"], capture_output=True, text=True,
+                                timeout=30, check=False)
+        self.assertEqual(result.returncode, 0, result.stderr)
+        for name in ("--grpc-listen", "--http-listen", "RADALIGN_GRPC_LISTEN",
+                     "RADALIGN_HTTP_LISTEN", "127.0.0.1:50051", "127.0.0.1:8080"):
+            self.assertIn(name, result.stdout)
+
+
+class ShutdownTest(unittest.TestCase):
+    """SIGTERM: NOT_SERVING, stop accepting, drain what is in flight, exit 0 (its own server)."""
+
+    def start(self, *args):
+        self.server = Server(*args)
+        self.addCleanup(self.server.close)
+        return self.server
+
+    def test_sigterm_during_a_long_simulate_drains_and_exits_0(self):
+        server = self.start()
+        # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
+        # within the drain deadline.
+        request_json = paper_simulate_request(runs=200, include_tracks=False)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
+                         daemon=True).start()
+        wait_for_in_flight(server, grpc=1, http=1)
+
+        server.proc.send_signal(signal.SIGTERM)
+        self.wait_not_serving()
+        # `radalign health` says so too (exit 1: not serving, or no longer reachable).
+        for transport in (["--grpc", server.grpc_address], ["--http", server.http_url]):
+            result = subprocess.run([ARGS.cli, "health", *transport, "--deadline-s", "5"],
+                                    capture_output=True, text=True, timeout=30, check=False)
+            self.assertEqual(result.returncode, 1, transport[0] + ": " + result.stdout)
+
+        # Both calls in flight complete, in full.
+        response = over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertEqual(len(response.rms_vs_time), len(request.report_times_s))
+        self.assertEqual(response.monte_carlo_runs, 200)
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)
+        self.assertEqual(reply.status, 200, reply.body[:500])
+        self.assertEqual(json_format.Parse(reply.body, PB.alignment.SimulateResponse()), response)
+
+        code = server.terminate()
+        self.assertEqual(code, 0, server.output())
+        # And nothing listens any more.
+        with self.assertRaises(CurlError) as raised:
+            curl(server.http_url + "/healthz", timeout_s=5)
+        self.assertEqual(raised.exception.returncode, CURL_COULDNT_CONNECT)
+
+    def test_past_the_drain_deadline_calls_end_cleanly_and_it_exits_0(self):
+        server = self.start("--drain-timeout-s", "0.5")
+        # Minutes of Monte Carlo: the server exits in time only if the drain deadline cancels it.
+        request_json = paper_simulate_request(runs=100_000, include_tracks=False)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
+                         daemon=True).start()
+        wait_for_in_flight(server, grpc=1, http=1)
+
+        server.proc.send_signal(signal.SIGTERM)
+        self.wait_not_serving()
+        with self.assertRaises(grpc.RpcError) as raised:
+            over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertIn(raised.exception.code(),
+                      (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.CANCELLED),
+                      raised.exception.details())
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)  # an answer, not a dropped connection
+        self.assert_http_unavailable(reply)
+        code = server.terminate()
+        self.assertEqual(code, 0, server.output())
+
+    def assert_http_unavailable(self, reply):
+        """503 with the error body; the code says why: UNAVAILABLE, or CANCELLED (API.md leaves
+        CANCELLED's status open; the server maps it to 503, since an HTTP client cannot cancel)."""
+        self.assertEqual(reply.status, 503, reply.body)
+        body = reply.json()
+        self.assertIn(body["code"], (GRPC_CODE["UNAVAILABLE"], GRPC_CODE["CANCELLED"]), body)
+        self.assertTrue(body["message"], body)
+        self.assertIsInstance(body["details"], list)
+
+    def wait_not_serving(self):
+        """Health turns away from SERVING: NOT_SERVING, or the listener is already closed."""
+        health = PB.health_grpc.HealthStub(self.server.channel)
+        deadline = time.monotonic() + 10
+        while True:
+            try:
+                status = health.Check(PB.health.HealthCheckRequest(), timeout=2).status
+            except grpc.RpcError as error:
+                status = error.code()
+            if status != PB.health.HealthCheckResponse.SERVING:
+                return status
+            self.assertLess(time.monotonic(), deadline, "still SERVING 10 s after SIGTERM")
+            time.sleep(0.05)
+
+    def post_catching(self, request_json):
+        try:
+            return curl(self.server.http_url + "/v1/scenarios:simulate", "POST",
+                        json.dumps(request_json))
+        except AssertionError as error:
+            return error
+
+
+def setUpModule():  # noqa: N802 (unittest's name)
+    global SERVER
+    SERVER = Server()
+
+
+def tearDownModule():  # noqa: N802
+    if SERVER is None:
+        return
+    try:
+        code = SERVER.terminate()
+        if code != 0:
+            raise AssertionError(f"the shared server exited {code} after SIGTERM:\n"
+                                 f"{SERVER.output()}")
+    finally:
+        SERVER.close()
+
+
+def main():
+    global ARGS, PB
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--server", required=True)
+    parser.add_argument("--cli", required=True)
+    parser.add_argument("--vectors", required=True)
+    parser.add_argument("--proto", required=True)
+    ARGS, rest = parser.parse_known_args()
+    for tool in ("protoc", "curl", "promtool", "prometheus"):
+        if shutil.which(tool) is None:
+            sys.exit(f"e2e_test: {tool} is not installed")
+    with tempfile.TemporaryDirectory(prefix="radalign_e2e_stubs_") as stubs:
+        PB = generate_stubs(stubs)
+        unittest.main(argv=[sys.argv[0], "-v", *rest])
+
+
+if __name__ == "__main__":
+    main()
