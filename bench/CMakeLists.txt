@@ -10,3 +10,8 @@ add_executable(radalign_bench_fit_file bench_fit_file.cc)
 target_include_directories(radalign_bench_fit_file PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(radalign_bench_fit_file PRIVATE radalign::core protobuf::libprotobuf
                                                       radalign::warnings)
+
+# The extended fit: each solver and parameter set at 10^3 .. 10^6 samples.
+add_executable(radalign_bench_extended_fit bench_extended_fit.cc)
+target_link_libraries(radalign_bench_extended_fit PRIVATE radalign::core benchmark::benchmark_main
+                                                          radalign::warnings)

@@ -4,6 +4,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -245,18 +246,34 @@ class SampleModel final : public CostModel {
     const int n = cols_.count;
     *g = ParameterVector::Zero(n);
     *h = ParameterMatrix::Zero(n, n);
+    // Rows sqrt(w) J_k and sqrt(w) r_k gathered by chunks, so that H and g grow by matrix products
+    // (H by a symmetric rank update) rather than sample by sample.
+    constexpr int kRows = 3 * 64;
+    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kRows, kParameterCount> rows(kRows, n);
+    Eigen::Matrix<double, kRows, 1> residuals;
+    int filled = 0;
+    auto flush = [&] {
+      if (filled == 0) return;
+      h->selfadjointView<Eigen::Lower>().rankUpdate(rows.topRows(filled).transpose());
+      g->noalias() += rows.topRows(filled).transpose() * residuals.head(filled);
+      filled = 0;
+    };
     SampleJacobian jac(3, n);
     double f = 0.0;
     for (std::size_t i = 0; i < data_.direction.size(); ++i) {
       for (std::size_t k = 0; k < data_.direction[i].size(); ++k) {
         const Vec3 r = Residual(m, i, k, &jac);
         const double q = r.squaredNorm();
-        const double w = loss_.Weight(q);
+        const double sqrt_w = std::sqrt(loss_.Weight(q));
         f += loss_.Rho(q);
-        g->noalias() += w * (jac.transpose() * r);
-        h->noalias() += w * (jac.transpose() * jac);
+        rows.middleRows<3>(filled) = sqrt_w * jac;
+        residuals.segment<3>(filled) = sqrt_w * r;
+        filled += 3;
+        if (filled == kRows) flush();
       }
     }
+    flush();
+    h->triangularView<Eigen::StrictlyUpper>() = h->transpose();
     return std::isfinite(f) ? f : kInf;
   }
 
@@ -278,7 +295,8 @@ using Moments = Eigen::Matrix<double, 16, 16>;
 using CMatrix = Eigen::Matrix<double, 3, 16>;
 constexpr int kE = 0, kA = 3, kP = 6, kV = 9, kAcc = 12, kOne = 15;
 
-Moments ReduceMoments(const Data& data, const Mat3& w0) {
+// One track's moments.
+Moments ReduceMoments(const Data& data, const Mat3& w0, std::size_t i) {
   constexpr int kChunk = 64;
   Eigen::Matrix<double, 16, kChunk> x;
   Moments z = Moments::Zero();
@@ -288,7 +306,7 @@ Moments ReduceMoments(const Data& data, const Mat3& w0) {
     z.selfadjointView<Eigen::Lower>().rankUpdate(x.leftCols(filled));
     filled = 0;
   };
-  for (std::size_t i = 0; i < data.direction.size(); ++i) {
+  {
     const FitTrack& t = (*data.tracks)[i];
     for (std::size_t k = 0; k < data.direction[i].size(); ++k) {
       const Vec3& p = data.direction[i][k];
@@ -386,6 +404,8 @@ class MomentModel final : public CostModel {
 struct Solution {
   FullBias theta = FullBias::Zero();
   double cost = 0.0;
+  bool linearised = false;  // h holds the Gauss-Newton matrix at theta (LM)
+  ParameterMatrix h;
   int evaluations = 0;
   int iterations = 0;
   std::string termination;
@@ -395,17 +415,41 @@ void AddStep(const Columns& cols, const ParameterVector& step, FullBias* theta) 
   for (int j = 0; j < cols.count; ++j) (*theta)[Index(cols.list[j])] += step[j];
 }
 
+// `at_start`: the model's linearisation at `start` when the caller has it already.
+struct Linearisation {
+  double f = 0.0;
+  ParameterVector g;
+  ParameterMatrix h;
+};
+
 Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, const FullBias& start,
-                                 const ExtendedFitOptions& options) {
+                                 const ExtendedFitOptions& options, const Linearisation* at_start) {
   Solution s;
   s.theta = start;
   ParameterVector g;
   ParameterMatrix h;
-  double f = model.Linearize(s.theta, &g, &h);
-  s.evaluations = 1;
+  double f = 0.0;
+  if (at_start != nullptr) {
+    f = at_start->f;
+    g = at_start->g;
+    h = at_start->h;
+  } else {
+    f = model.Linearize(s.theta, &g, &h);
+    s.evaluations = 1;
+  }
   double lambda = 1e-4;
   s.termination = "MAX_ITERATIONS";
+  bool fresh = true;  // g and h are new: test convergence on them
   for (s.iterations = 0; s.iterations < options.max_iterations;) {
+    if (fresh) {
+      // The Gauss-Newton model's best decrease, g^T H^-1 g (F = f + 2 g^T d + d^T H d).
+      const double decrement = g.dot(h.ldlt().solve(g));
+      if (std::isfinite(decrement) && decrement <= options.function_tolerance * f) {
+        s.termination = "CONVERGED_FUNCTION";
+        break;
+      }
+      fresh = false;
+    }
     // Keep the damping positive on a near-flat column.
     const double d_floor = std::max(1e-15 * h.diagonal().maxCoeff(), 1e-300);
     const ParameterVector d = h.diagonal().cwiseMax(d_floor);
@@ -425,18 +469,13 @@ Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, co
     const double tol = options.parameter_tolerance;
     if (f_trial < f) {
       ++s.iterations;
-      const double decrease = f - f_trial;
       s.theta = trial;
-      const double f_old = f;
       f = model.Linearize(s.theta, &g, &h);
       ++s.evaluations;
+      fresh = true;
       lambda = std::max(lambda / 10.0, 1e-12);
       if (scaled_step <= tol * (scaled_theta + tol)) {
         s.termination = "CONVERGED_PARAMETER";
-        break;
-      }
-      if (decrease <= options.function_tolerance * f_old) {
-        s.termination = "CONVERGED_FUNCTION";
         break;
       }
     } else {
@@ -453,6 +492,8 @@ Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, co
     }
   }
   s.cost = f;
+  s.linearised = true;
+  s.h = h;
   return s;
 }
 
@@ -778,10 +819,37 @@ std::vector<double> ResidualNorms(const SampleModel& model, const Orientation& n
   return out;
 }
 
-// 2.5 x the median residual norm, floored where the residuals vanish (noiseless data).
-double AutomaticScale(const std::vector<double>& norms, bool measurement, const Data& data) {
-  const double floor = measurement ? 1e-3 : 1e-6 * data.reference_rms_m;
+// 2.5 x the median residual norm, floored where the residuals vanish (noiseless data): 1e-3
+// standard deviations, or 1e-6 of the references' RMS distance.
+double ScaleFloor(bool measurement, double reference_rms_m) {
+  return measurement ? 1e-3 : 1e-6 * reference_rms_m;
+}
+double AutomaticScale(const std::vector<double>& norms, double floor) {
   return std::max(2.5 * Median(norms), floor);
+}
+
+// Outliers and flagged tracks from the residual norms at the estimate (all tracks' samples in
+// order); out->tracks must hold rms_after_m.
+void ReportOutliers(const std::vector<FitTrack>& tracks, const std::vector<double>& norms,
+                    const LossFunction& report, double outlier_weight, ExtendedFitSummary* out) {
+  std::size_t flat = 0;
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    std::int64_t track_outliers = 0;
+    for (std::size_t k = 0; k < tracks[i].radar.size(); ++k, ++flat) {
+      const double w = report.Weight(norms[flat] * norms[flat]);
+      if (w < outlier_weight) {
+        out->outliers.push_back({static_cast<int>(i), static_cast<std::int64_t>(k), w});
+        ++track_outliers;
+      }
+    }
+    if (tracks[i].radar.empty()) continue;
+    const double fraction =
+        static_cast<double>(track_outliers) / static_cast<double>(tracks[i].radar.size());
+    if (fraction > 0.5) {
+      out->flagged_tracks.push_back(
+          {static_cast<int>(i), tracks[i].target_id, fraction, out->tracks[i].rms_after_m});
+    }
+  }
 }
 
 ParameterMatrix Correlation(const ParameterMatrix& cov) {
@@ -796,15 +864,75 @@ ParameterMatrix Correlation(const ParameterMatrix& cov) {
   return out;
 }
 
+// The paper's fit through FitAlignment, with the extended report around it.
+StatusOr<ExtendedFitSummary> FitPaper(const Orientation& nominal,
+                                      const std::vector<FitTrack>& tracks, const Columns& cols,
+                                      const ExtendedFitOptions& options) {
+  FitOptions fo = options.paper_fit;
+  fo.solver = options.solver;
+  // Its residuals serve the outlier report; they are dropped after unless asked for.
+  StatusOr<FitSummary> paper = FitAlignment(nominal, tracks, fo, true);
+  if (!paper.ok()) return paper.status();
+  ExtendedFitSummary out;
+  out.parameters = cols.list;
+  out.solver = options.solver;
+  out.samples = paper->samples;
+  out.value.head<3>() = paper->solution.bias;
+  out.stddev.head<3>() = paper->bias_stddev;
+  out.covariance = paper->solution.covariance;
+  out.correlation = Correlation(out.covariance);
+  out.corrected = paper->corrected;
+  out.evaluations = paper->solution.evaluations;
+  out.termination = paper->solution.termination;
+  out.message = paper->message;
+  out.rms_before_m = paper->rms_before_m;
+  out.rms_after_m = paper->rms_after_m;
+  const double n = static_cast<double>(paper->samples);
+  out.cost_before = paper->rms_before_m * paper->rms_before_m * n;
+  out.cost_after = paper->solution.objective_m2;
+  StatusOr<Conditioning> c =
+      Condition(paper->solution.normal_matrix, cols, options.refuse_condition);
+  if (!c.ok()) return c.status();
+  if (const Status s = CheckObservability(*c, options, &out.warnings); !s.ok()) return s;
+  out.condition_number = c->condition;
+
+  std::vector<double> norms;
+  norms.reserve(static_cast<std::size_t>(paper->samples));
+  double sum_b2 = 0.0;
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    for (std::size_t k = 0; k < tracks[i].reference_m.size(); ++k) {
+      norms.push_back(paper->tracks[i].residual_m[k].norm());
+      sum_b2 += tracks[i].reference_m[k].squaredNorm();
+    }
+  }
+  out.tracks = std::move(paper->tracks);
+  const LossFunction report{Loss::kCauchy,
+                            AutomaticScale(norms, ScaleFloor(false, std::sqrt(sum_b2 / n)))};
+  ReportOutliers(tracks, norms, report, options.outlier_weight, &out);
+  if (!options.include_residuals) {
+    for (TrackResidual& t : out.tracks) t.residual_m = {};
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
                                          const std::vector<FitTrack>& tracks,
                                          const ExtendedFitOptions& options) {
+  const auto start_time = std::chrono::steady_clock::now();
+  auto elapsed_s = [&] {
+    return std::chrono::duration<double>(std::chrono::steady_clock::now() - start_time).count();
+  };
   StatusOr<std::vector<Parameter>> params = CanonicalParameters(options.parameters);
   if (!params.ok()) return params.status();
   if (const Status s = CheckOptions(options); !s.ok()) return s;
   const Columns cols(*params);
+  if (IsPaperDefault(cols, options)) {
+    StatusOr<ExtendedFitSummary> paper = FitPaper(nominal, tracks, cols, options);
+    if (paper.ok()) paper->time_s = elapsed_s();
+    return paper;
+  }
   if (options.solver == Solver::kClosedForm) {
     if (const Status s = ClosedFormApplies(cols, options); !s.ok()) return s;
   }
@@ -826,21 +954,28 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
   out.measurement_space = measurement;
   out.samples = data.samples;
 
-  // One pass for the moments (position space): they serve the squared loss's solvers and the
-  // observability test; the sample model serves the rest.
+  // One pass for the moments (position space), track by track: they serve the squared loss's
+  // solvers, the observability test and the RMS before; the sample model serves the rest.
   const Mat3 w0 = SiteToAntenna(internal::AnglesOf(nominal, options.initial)).transpose();
+  std::vector<Moments> track_moments;
   std::unique_ptr<MomentModel> moments;
   if (!measurement) {
-    moments = std::make_unique<MomentModel>(nominal, cols, w0, ReduceMoments(data, w0));
+    Moments total = Moments::Zero();
+    for (std::size_t i = 0; i < tracks.size(); ++i) {
+      track_moments.push_back(ReduceMoments(data, w0, i));
+      total += track_moments.back();
+    }
+    moments = std::make_unique<MomentModel>(nominal, cols, w0, total);
   }
   SampleModel samples(nominal, cols, data, options.noise, LossFunction{});
-
-  // Observability at the start, with unit weights.
-  ParameterVector g0;
-  ParameterMatrix h0;
   const CostModel& squared_model =
       moments ? static_cast<const CostModel&>(*moments) : static_cast<const CostModel&>(samples);
-  const double squared_cost0 = squared_model.Linearize(options.initial, &g0, &h0);
+
+  // Observability at the start, with unit weights.
+  Linearisation start;
+  start.f = squared_model.Linearize(options.initial, &start.g, &start.h);
+  const ParameterMatrix& h0 = start.h;
+  const double squared_cost0 = start.f;
   {
     StatusOr<Conditioning> c = Condition(h0, cols, options.refuse_condition);
     if (!c.ok()) return c.status();
@@ -858,111 +993,95 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
     if (const Status s = CheckObservability(*c, options, &out.warnings); !s.ok()) return s;
   }
 
-  // Solve.
+  // Solve; with an automatic scale, twice (the scale from the start, then from that estimate).
   LossFunction loss{options.loss, options.loss_scale};
+  const bool use_moments = moments && options.loss == Loss::kSquared;
+  const CostModel& model = use_moments ? static_cast<const CostModel&>(*moments)
+                                       : static_cast<const CostModel&>(samples);
+  const double scale_floor = ScaleFloor(measurement, data.reference_rms_m);
+  const bool automatic = options.loss != Loss::kSquared && !(options.loss_scale > 0.0);
   FullBias theta = options.initial;
-  if (IsPaperDefault(cols, options)) {
-    FitOptions fo = options.paper_fit;
-    fo.solver = options.solver;
-    StatusOr<FitSummary> paper = FitAlignment(nominal, tracks, fo, options.include_residuals);
-    if (!paper.ok()) return paper.status();
-    theta.head<3>() = paper->solution.bias;
-    out.evaluations = paper->solution.evaluations;
-    out.termination = paper->solution.termination;
-    out.covariance = paper->solution.covariance;
-    out.message = paper->message;
-    out.rms_before_m = paper->rms_before_m;
-    out.rms_after_m = paper->rms_after_m;
-    out.tracks = std::move(paper->tracks);
-  } else {
-    const bool automatic = options.loss != Loss::kSquared && !(options.loss_scale > 0.0);
-    const int rounds = automatic ? 2 : 1;
-    for (int round = 0; round < rounds; ++round) {
-      if (automatic) {
-        loss.scale =
-            AutomaticScale(ResidualNorms(samples, nominal, data, theta), measurement, data);
-      }
-      samples.set_loss(loss);
-      const bool use_moments = moments && options.loss == Loss::kSquared;
-      const CostModel& model = use_moments ? static_cast<const CostModel&>(*moments)
-                                           : static_cast<const CostModel&>(samples);
-      StatusOr<Solution> solved = Status::Internal("no solver ran");
-      if (options.solver == Solver::kClosedForm) {
-        solved = SolveClosedForm(nominal, cols, theta, moments->moments(), w0);
-      } else if (options.solver == Solver::kLevenbergMarquardt) {
-        solved = SolveLevenbergMarquardt(model, cols, theta, options);
-      } else {
-        // Scaled variables from the Gauss-Newton diagonal at the start (see SolveNelderMead).
-        const double f_start =
-            round == 0 && options.loss == Loss::kSquared ? squared_cost0 : model.Cost(theta);
-        // Floored at 1 mm (or 1e-3 standard deviations) per sample for a start at the optimum.
-        const double misfit =
-            std::sqrt(std::max(f_start, 1e-6 * static_cast<double>(data.samples)));
-        ParameterVector scale(cols.count);
-        for (int j = 0; j < cols.count; ++j) scale[j] = misfit / std::sqrt(h0(j, j));
-        solved = SolveNelderMead(model, cols, theta, scale, options);
-      }
-      if (!solved.ok()) return solved.status();
-      theta = solved->theta;
-      out.evaluations += solved->evaluations;
-      out.iterations += solved->iterations;
-      out.termination = solved->termination;
+  Solution solved;
+  for (int round = 0; round < (automatic ? 2 : 1); ++round) {
+    if (automatic) {
+      loss.scale = AutomaticScale(ResidualNorms(samples, nominal, data, theta), scale_floor);
     }
+    samples.set_loss(loss);
+    StatusOr<Solution> s = Status::Internal("no solver ran");
+    if (options.solver == Solver::kClosedForm) {
+      s = SolveClosedForm(nominal, cols, theta, moments->moments(), w0);
+    } else if (options.solver == Solver::kLevenbergMarquardt) {
+      s = SolveLevenbergMarquardt(model, cols, theta, options,
+                                  round == 0 && options.loss == Loss::kSquared ? &start : nullptr);
+    } else {
+      // Scaled variables from the Gauss-Newton diagonal at the start (see SolveNelderMead),
+      // floored at 1 mm (or 1e-3 standard deviations) per sample for a start at the optimum.
+      const double f_start =
+          round == 0 && options.loss == Loss::kSquared ? squared_cost0 : model.Cost(theta);
+      const double misfit = std::sqrt(std::max(f_start, 1e-6 * static_cast<double>(data.samples)));
+      ParameterVector scale(cols.count);
+      for (int j = 0; j < cols.count; ++j) scale[j] = misfit / std::sqrt(h0(j, j));
+      s = SolveNelderMead(model, cols, theta, scale, options);
+    }
+    if (!s.ok()) return s.status();
+    solved = std::move(s).value();
+    theta = solved.theta;
+    out.evaluations += solved.evaluations;
+    out.iterations += solved.iterations;
+    out.termination = solved.termination;
   }
   if (!theta.allFinite()) return Status::Internal("the solver returned a non-finite estimate");
   out.value = theta;
   out.corrected = internal::AnglesOf(nominal, theta);
   out.loss_scale = options.loss == Loss::kSquared ? 0.0 : loss.scale;
 
-  // Sample by sample at the start and at the estimate: position residuals (always), whitened ones
-  // (measurement space), and the norms that the weights read.
+  // Sample by sample at the estimate (and at the start, where no moments give it): position
+  // residuals always, whitened ones in measurement space, and the norms that the weights read.
   const ModelPoint m_before = internal::MakeModelPoint(nominal, options.initial);
   const ModelPoint m_after = internal::MakeModelPoint(nominal, theta);
-  const bool paper_route = IsPaperDefault(cols, options);
-  if (!paper_route) out.tracks.resize(tracks.size());
+  out.tracks.resize(tracks.size());
   std::vector<double> norms;
   norms.reserve(static_cast<std::size_t>(data.samples));
-  double before_m2 = 0.0, after_m2 = 0.0, before_n = 0.0, after_n = 0.0;
+  double before_m2 = 0.0, after_m2 = 0.0, before_n = 0.0, after_n = 0.0, cost_before = 0.0;
+  const CMatrix c_before = moments ? moments->C(m_before) : CMatrix::Zero();
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const FitTrack& t = tracks[i];
     TrackResidual& tr = out.tracks[i];
     double track_before = 0.0, track_after = 0.0;
-    if (!paper_route && options.include_residuals) tr.residual_m.reserve(t.radar.size());
+    if (options.include_residuals) tr.residual_m.reserve(t.radar.size());
+    if (moments) track_before = ((c_before * track_moments[i]).cwiseProduct(c_before)).sum();
     for (std::size_t k = 0; k < t.radar.size(); ++k) {
       const Vec3& p = data.direction[i][k];
       const Vec3& v = data.Velocity(i, k);
       const Vec3& acc = data.Acceleration(i, k);
-      const Vec3 r0 = internal::PositionResidual(m_before, cols, p, t.radar[k].range_m,
-                                                 t.reference_m[k], v, acc, nullptr);
       const Vec3 r1 = internal::PositionResidual(m_after, cols, p, t.radar[k].range_m,
                                                  t.reference_m[k], v, acc, nullptr);
-      track_before += r0.squaredNorm();
       track_after += r1.squaredNorm();
-      if (!paper_route && options.include_residuals) tr.residual_m.push_back(r1);
+      if (options.include_residuals) tr.residual_m.push_back(r1);
       if (measurement) {
+        track_before += internal::PositionResidual(m_before, cols, p, t.radar[k].range_m,
+                                                   t.reference_m[k], v, acc, nullptr)
+                            .squaredNorm();
         const double e0 = samples.Residual(m_before, i, k, nullptr).squaredNorm();
         const double e1 = samples.Residual(m_after, i, k, nullptr).squaredNorm();
         before_n += e0;
         after_n += e1;
+        cost_before += loss.Rho(e0);
         norms.push_back(std::sqrt(e1));
       } else {
         norms.push_back(r1.norm());
       }
     }
-    if (!paper_route) {
-      tr.target_id = t.target_id;
-      tr.samples = static_cast<std::int64_t>(t.radar.size());
-      tr.rms_before_m = Rms(track_before, static_cast<double>(tr.samples));
-      tr.rms_after_m = Rms(track_after, static_cast<double>(tr.samples));
-    }
+    tr.target_id = t.target_id;
+    tr.samples = static_cast<std::int64_t>(t.radar.size());
+    tr.rms_before_m = Rms(std::max(track_before, 0.0), static_cast<double>(tr.samples));
+    tr.rms_after_m = Rms(track_after, static_cast<double>(tr.samples));
     before_m2 += track_before;
     after_m2 += track_after;
   }
   const double n_samples = static_cast<double>(data.samples);
-  if (!paper_route) {  // the paper's route keeps FitAlignment's figures
-    out.rms_before_m = Rms(before_m2, n_samples);
-    out.rms_after_m = Rms(after_m2, n_samples);
-  }
+  out.rms_before_m = Rms(std::max(before_m2, 0.0), n_samples);
+  out.rms_after_m = Rms(after_m2, n_samples);
   if (measurement) {
     out.rms_normalised_before = Rms(before_n, 3.0 * n_samples);
     out.rms_normalised_after = Rms(after_n, 3.0 * n_samples);
@@ -970,81 +1089,56 @@ StatusOr<ExtendedFitSummary> FitExtended(const Orientation& nominal,
 
   // Weights: the fit's loss, or for the squared loss the Cauchy weights at the automatic scale
   // (for the report only).
-  const LossFunction report =
-      options.loss == Loss::kSquared
-          ? LossFunction{Loss::kCauchy, AutomaticScale(norms, measurement, data)}
-          : loss;
+  const LossFunction report = options.loss == Loss::kSquared
+                                  ? LossFunction{Loss::kCauchy, AutomaticScale(norms, scale_floor)}
+                                  : loss;
+  ReportOutliers(tracks, norms, report, options.outlier_weight, &out);
   double sum_w = 0.0, sum_wq = 0.0;
-  {
-    std::size_t flat = 0;
-    for (std::size_t i = 0; i < tracks.size(); ++i) {
-      std::int64_t track_outliers = 0;
-      for (std::size_t k = 0; k < tracks[i].radar.size(); ++k, ++flat) {
-        const double q = norms[flat] * norms[flat];
-        const double w = report.Weight(q);
-        const double w_fit = loss.Weight(q);
-        sum_w += w_fit;
-        sum_wq += w_fit * q;
-        if (w < options.outlier_weight) {
-          out.outliers.push_back({static_cast<int>(i), static_cast<std::int64_t>(k), w});
-          ++track_outliers;
-        }
-      }
-      const double fraction =
-          tracks[i].radar.empty()
-              ? 0.0
-              : static_cast<double>(track_outliers) / static_cast<double>(tracks[i].radar.size());
-      if (fraction > 0.5) {
-        out.flagged_tracks.push_back(
-            {static_cast<int>(i), tracks[i].target_id, fraction, out.tracks[i].rms_after_m});
-      }
-    }
+  for (const double r : norms) {
+    const double w = loss.Weight(r * r);
+    sum_w += w;
+    sum_wq += w * r * r;
   }
 
-  // Uncertainty and conditioning at the estimate.
-  samples.set_loss(loss);
-  const bool use_moments = moments && options.loss == Loss::kSquared;
-  const CostModel& final_model = use_moments ? static_cast<const CostModel&>(*moments)
-                                             : static_cast<const CostModel&>(samples);
+  // Uncertainty and conditioning at the estimate: LM's last linearisation is there already.
   ParameterVector g;
   ParameterMatrix h;
-  out.cost_after = final_model.Linearize(theta, &g, &h);
-  out.cost_before = final_model.Cost(options.initial);
+  if (solved.linearised) {
+    h = solved.h;
+    out.cost_after = solved.cost;
+  } else {
+    out.cost_after = model.Linearize(theta, &g, &h);
+  }
+  out.cost_before = measurement ? cost_before : model.Cost(options.initial);
   if (StatusOr<Conditioning> c = Condition(h, cols, options.refuse_condition); c.ok()) {
     out.condition_number = c->condition;
   } else {
     out.condition_number = kInf;
   }
-  if (!paper_route) {
-    const ParameterMatrix inverse =
-        h.ldlt().solve(ParameterMatrix::Identity(cols.count, cols.count));
-    if (measurement) {
-      out.covariance = inverse;
-    } else {
-      const double dof = 3.0 * sum_w - cols.count;
-      out.covariance = (dof > 0.0 ? sum_wq / dof : 0.0) * inverse;
-    }
+  const ParameterMatrix inverse = h.ldlt().solve(ParameterMatrix::Identity(cols.count, cols.count));
+  if (measurement) {
+    out.covariance = inverse;
   } else {
-    out.cost_after = after_m2;  // FitAlignment's objective: exact, sample by sample
+    const double dof = 3.0 * sum_w - cols.count;
+    out.covariance = (dof > 0.0 ? sum_wq / dof : 0.0) * inverse;
   }
   out.correlation = Correlation(out.covariance);
   for (int j = 0; j < cols.count; ++j) {
     out.stddev[Index(cols.list[j])] = std::sqrt(std::max(out.covariance(j, j), 0.0));
   }
 
-  if (!paper_route) {
-    char buf[512];
-    std::snprintf(buf, sizeof buf,
-                  "%s (%s space, %s loss%s): %s after %d iterations, %d evaluations; RMS %.3f m "
-                  "-> %.3f m over %lld samples; condition %.3g; %zu outliers, %zu tracks flagged",
-                  SolverName(options.solver), measurement ? "measurement" : "position",
-                  LossName(options.loss),
-                  options.loss == Loss::kSquared ? "" : Format(", scale %.4g", loss.scale).c_str(),
-                  out.termination.c_str(), out.iterations, out.evaluations, out.rms_before_m,
-                  out.rms_after_m, static_cast<long long>(out.samples), out.condition_number,
-                  out.outliers.size(), out.flagged_tracks.size());
-    out.message = buf;
-  }
+  char buf[512];
+  std::snprintf(buf, sizeof buf,
+                "%s (%s space, %s loss%s): %s after %d iterations, %d evaluations; RMS %.3f m "
+                "-> %.3f m over %lld samples; condition %.3g; %zu outliers, %zu tracks flagged",
+                SolverName(options.solver), measurement ? "measurement" : "position",
+                LossName(options.loss),
+                options.loss == Loss::kSquared ? "" : Format(", scale %.4g", loss.scale).c_str(),
+                out.termination.c_str(), out.iterations, out.evaluations, out.rms_before_m,
+                out.rms_after_m, static_cast<long long>(out.samples), out.condition_number,
+                out.outliers.size(), out.flagged_tracks.size());
+  out.message = buf;
+  out.time_s = elapsed_s();
   return out;
 }
 

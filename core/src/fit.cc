@@ -295,8 +295,9 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     out.evaluations = data.evaluations;
   }
   out.objective_m2 = objective(out.bias);
-  out.covariance = GaussNewtonCovariance(NormalMatrix(nominal, out.bias, about_nominal.scatter),
-                                         out.objective_m2, about_nominal.samples);
+  out.normal_matrix = NormalMatrix(nominal, out.bias, about_nominal.scatter);
+  out.covariance =
+      GaussNewtonCovariance(out.normal_matrix, out.objective_m2, about_nominal.samples);
   return out;
 }
 
@@ -389,8 +390,9 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
   out.rms_before_m = Rms(reduction.objective_m2, out.samples);
   out.rms_after_m = Rms(after_total, out.samples);
   out.solution.objective_m2 = after_total;
-  out.solution.covariance = GaussNewtonCovariance(
-      NormalMatrix(nominal, out.solution.bias, reduction.scatter), after_total, out.samples);
+  out.solution.normal_matrix = NormalMatrix(nominal, out.solution.bias, reduction.scatter);
+  out.solution.covariance =
+      GaussNewtonCovariance(out.solution.normal_matrix, after_total, out.samples);
   out.bias_stddev = out.solution.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
 
   char buf[256];

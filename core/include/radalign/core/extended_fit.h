@@ -112,7 +112,8 @@ struct ExtendedFitOptions {
   // Converged when the step is small in scaled units: |D step| <= tol (|D theta| + tol), D =
   // sqrt(diag) of the Gauss-Newton matrix (each parameter in residual units) ...
   double parameter_tolerance = 1e-10;
-  // ... or an accepted step lowers the cost by less than this fraction of it.
+  // ... or the Gauss-Newton model predicts a decrease (g^T H^-1 g) below this fraction of the
+  // cost: the estimate is then within sqrt(3 n tol) standard deviations of the optimum.
   double function_tolerance = 1e-15;
 
   // Nelder-Mead (in the scaled units of the header comment).
@@ -130,7 +131,8 @@ struct ExtendedFitOptions {
   bool include_residuals = false;  // per-sample position residuals in the tracks
 };
 
-// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1).
+// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1) (with the squared
+// loss, the Cauchy weight at the automatic scale, for the report only).
 struct Outlier {
   int track = 0;
   std::int64_t sample = 0;
@@ -178,6 +180,7 @@ struct ExtendedFitSummary {
   std::vector<TrackResidual> tracks;  // per track; residual_m on request (position space)
   std::vector<Outlier> outliers;
   std::vector<FlaggedTrack> flagged_tracks;
+  double time_s = 0.0;  // wall time of the call
 };
 
 // Validates the tracks (as FitAlignment, plus time_s when the time bias is in play) and the

@@ -72,11 +72,12 @@ struct FitOptions {
 // The estimate from reduced statistics alone (what a Monte Carlo needs at each report time).
 struct FitSolution {
   AngleBias bias = AngleBias::Zero();
-  Mat3 covariance = Mat3::Zero();  // Gauss-Newton: sigma^2 N^-1, sigma^2 = J / (3n - 3)
-  double condition_number = 0.0;   // of the Gauss-Newton normal matrix N
-  double objective_m2 = 0.0;       // J at the estimate
-  int evaluations = 0;             // objective evaluations (0 for the closed form)
-  std::string termination;         // XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED, CLOSED_FORM, ...
+  Mat3 covariance = Mat3::Zero();     // Gauss-Newton: sigma^2 N^-1, sigma^2 = J / (3n - 3)
+  Mat3 normal_matrix = Mat3::Zero();  // N at the estimate, m^2 / rad^2
+  double condition_number = 0.0;      // of the Gauss-Newton normal matrix N
+  double objective_m2 = 0.0;          // J at the estimate
+  int evaluations = 0;                // objective evaluations (0 for the closed form)
+  std::string termination;  // XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED, CLOSED_FORM, ...
 };
 
 // Needs >= 3 samples and a non-degenerate geometry; the reduction is about A^T(nominal).
