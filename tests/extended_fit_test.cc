@@ -828,5 +828,53 @@ TEST(ExtendedFit, ConcurrentCallsGiveTheSerialResult) {
   for (const FullBias& v : values) EXPECT_EQ(v, serial->value);
 }
 
+TEST(ExtendedFitAgreement, HeldParametersEnterEverySolver) {
+  // Range bias, time bias and gain known (held at their true values); rotation and site fitted.
+  const std::vector<Parameter> set = {P::kEpsilon,   P::kTau,    P::kBetaA,
+                                      P::kSiteNorth, P::kSiteUp, P::kSiteEast};
+  const FullBias truth = PaperTruth().cwiseProduct(
+      (FullBias() << 1, 1, 1, 0, 1, 1, 1, 1, 1, 1).finished());  // eps_a unbiased
+  const Synthetic d = MakeData(truth, PaperTargets(10, 20.0), 20.0, 10.0, nullptr);
+  for (Solver s : {Solver::kClosedForm, Solver::kLevenbergMarquardt, Solver::kNelderMead}) {
+    ExtendedFitOptions o = Options(set, s);
+    o.initial = truth;
+    for (const Parameter p : set) o.initial[Index(p)] = 0.0;
+    const auto fit = FitExtended(kNominal, d.tracks, o);
+    ASSERT_TRUE(fit.ok()) << fit.status().message();
+    ExpectRecovered(*fit, truth, kNoiselessRelTol, std::string("held, ") + SolverName(s));
+    for (const Parameter p : {P::kRangeBias, P::kRangeGain, P::kTimeBias}) {
+      EXPECT_EQ(fit->value[Index(p)], truth[Index(p)]);
+      EXPECT_EQ(fit->stddev[Index(p)], 0.0);
+    }
+  }
+}
+
+TEST(ExtendedFitAgreement, LevenbergMarquardtAndNelderMeadAgreeOnRobustLosses) {
+  const std::vector<Parameter> set = {P::kEpsilon, P::kTau, P::kBetaA, P::kRangeBias};
+  const FullBias truth = Restrict(PaperTruth(), set);
+  Rng rng(16), outliers(17);
+  Synthetic d = MakeData(truth, PaperTargets(11, 20.0), 20.0, 5.0, &rng);
+  SpoilReferences(&d.tracks, outliers);
+  for (Loss loss : {Loss::kHuber, Loss::kCauchy}) {
+    for (bool ml : {false, true}) {
+      ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+      o.loss = loss;
+      o.loss_scale = ml ? 4.0 : 200.0;  // standard deviations, or metres
+      if (ml) o.noise = MeasurementNoise{};
+      const auto lm = FitExtended(kNominal, d.tracks, o);
+      o.solver = Solver::kNelderMead;
+      const auto nm = FitExtended(kNominal, d.tracks, o);
+      ASSERT_TRUE(lm.ok() && nm.ok());
+      EXPECT_FALSE(lm->outliers.empty());
+      for (const Parameter p : set) {
+        EXPECT_NEAR(nm->value[Index(p)], lm->value[Index(p)], 1e-3 * lm->stddev[Index(p)])
+            << (loss == Loss::kHuber ? "Huber" : "Cauchy") << (ml ? " ML " : " ")
+            << ParameterName(p) << ": " << nm->message;
+      }
+      EXPECT_LE(lm->cost_after, nm->cost_after * (1 + 1e-12));
+    }
+  }
+}
+
 }  // namespace
 }  // namespace radalign::core

@@ -56,7 +56,8 @@
 //
 // The paper's fit (parameters empty or {EPSILON, TAU, BETA_A}, squared loss, no noise model,
 // Nelder-Mead or closed form, initial zero) goes through FitAlignment (fit.h) and gives its
-// results exactly.
+// results exactly; the observability thresholds (on its normal matrix at the estimate, column-
+// normalised) and the outlier report (from its residuals) of this header apply to it as well.
 //
 // Observability. The Jacobian's columns are normalised to unit length (N~ = D N D with N = sum
 // J^T J at the start and D = diag(N)^-1/2, so that units do not matter) and the condition number
@@ -165,7 +166,7 @@ struct ExtendedFitSummary {
   int iterations = 0;       // LM iterations, NM restarts; 0 for the closed form
   std::string termination;  // CONVERGED_PARAMETER, CONVERGED_FUNCTION, NO_FURTHER_DECREASE,
                             // MAX_ITERATIONS, XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED,
-                            // ROUNDOFF_LIMITED, CLOSED_FORM
+                            // ROUNDOFF_LIMITED, FORCED_STOP, CLOSED_FORM
   std::string message;      // one human-readable line
 
   double cost_before = 0.0;  // sum rho(q) at the start: m^2, or unitless in measurement space
