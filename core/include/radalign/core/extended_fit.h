@@ -28,7 +28,7 @@
 // standard deviations (measurement space); loss_scale <= 0 picks it from the data: c = 2.5 x the
 // median residual norm at the start, fitted, then re-estimated once at that estimate and refitted
 // (for Gaussian residuals with sigma per component, the median of |r| is 1.54 sigma, so c = 3.8
-// sigma: about 0.1% of clean samples lie beyond it). A sample whose final weight is below
+// sigma: 0.2% of clean samples lie beyond it). A sample whose final weight is below
 // outlier_weight (0.5: |r| > 2c for Huber, > c for Cauchy) is reported as an outlier. A track is
 // flagged, by target id, when most of its samples are outliers: a different target, or the
 // reference of another one. With the squared loss the same rule is applied for the report only,
@@ -56,13 +56,14 @@
 //
 // The paper's fit (parameters empty or {EPSILON, TAU, BETA_A}, squared loss, no noise model,
 // Nelder-Mead or closed form, initial zero) goes through FitAlignment (fit.h) and gives its
-// results exactly.
+// results exactly; the observability thresholds (on its normal matrix at the estimate, column-
+// normalised) and the outlier report (from its residuals) of this header apply to it as well.
 //
 // Observability. The Jacobian's columns are normalised to unit length (N~ = D N D with N = sum
 // J^T J at the start and D = diag(N)^-1/2, so that units do not matter) and the condition number
 // of N~ (the square of the scaled Jacobian's) decides: above refuse_condition (1e10) the set is
 // refused with FailedPrecondition naming the parameters of the near-null directions (for example
-// EPSILON_A with EPSILON, TAU and BETA_A: a fourth rotation); above warn_condition (1e6) it is
+// EPSILON_A with EPSILON, TAU and BETA_A: a fourth rotation); above warn_condition (1e4) it is
 // fitted with a warning that gives the condition number and the most dependent parameters. A
 // parameter with no effect at all (a zero column) is refused by name.
 //
@@ -112,7 +113,8 @@ struct ExtendedFitOptions {
   // Converged when the step is small in scaled units: |D step| <= tol (|D theta| + tol), D =
   // sqrt(diag) of the Gauss-Newton matrix (each parameter in residual units) ...
   double parameter_tolerance = 1e-10;
-  // ... or an accepted step lowers the cost by less than this fraction of it.
+  // ... or the Gauss-Newton model predicts a decrease (g^T H^-1 g) below this fraction of the
+  // cost: the estimate is then within sqrt(3 n tol) standard deviations of the optimum.
   double function_tolerance = 1e-15;
 
   // Nelder-Mead (in the scaled units of the header comment).
@@ -123,14 +125,15 @@ struct ExtendedFitOptions {
 
   // Observability thresholds on the condition number of the column-normalised normal matrix.
   double refuse_condition = 1e10;
-  double warn_condition = 1e6;
+  double warn_condition = 1e4;
 
   // A sample with a final loss weight below this is reported as an outlier.
   double outlier_weight = 0.5;
   bool include_residuals = false;  // per-sample position residuals in the tracks
 };
 
-// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1).
+// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1) (with the squared
+// loss, the Cauchy weight at the automatic scale, for the report only).
 struct Outlier {
   int track = 0;
   std::int64_t sample = 0;
@@ -163,7 +166,7 @@ struct ExtendedFitSummary {
   int iterations = 0;       // LM iterations, NM restarts; 0 for the closed form
   std::string termination;  // CONVERGED_PARAMETER, CONVERGED_FUNCTION, NO_FURTHER_DECREASE,
                             // MAX_ITERATIONS, XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED,
-                            // ROUNDOFF_LIMITED, CLOSED_FORM
+                            // ROUNDOFF_LIMITED, FORCED_STOP, CLOSED_FORM
   std::string message;      // one human-readable line
 
   double cost_before = 0.0;  // sum rho(q) at the start: m^2, or unitless in measurement space
@@ -178,6 +181,7 @@ struct ExtendedFitSummary {
   std::vector<TrackResidual> tracks;  // per track; residual_m on request (position space)
   std::vector<Outlier> outliers;
   std::vector<FlaggedTrack> flagged_tracks;
+  double time_s = 0.0;  // wall time of the call
 };
 
 // Validates the tracks (as FitAlignment, plus time_s when the time bias is in play) and the
