@@ -15,3 +15,12 @@ target_link_libraries(radalign_bench_fit_file PRIVATE radalign::core protobuf::l
 add_executable(radalign_bench_extended_fit bench_extended_fit.cc)
 target_link_libraries(radalign_bench_extended_fit PRIVATE radalign::core benchmark::benchmark_main
                                                           radalign::warnings)
+
+# JSON parse and print speed: protobuf's util/json_util against api::ParseJson and api::PrintJson.
+add_executable(radalign_bench_json bench_json.cc)
+if(NOT DEFINED RADALIGN_VECTORS_DIR)
+  set(RADALIGN_VECTORS_DIR "${PROJECT_SOURCE_DIR}/../shared/vectors")
+endif()
+target_compile_definitions(radalign_bench_json PRIVATE RADALIGN_VECTORS_DIR="${RADALIGN_VECTORS_DIR}")
+target_link_libraries(radalign_bench_json PRIVATE radalign::api simdjson::simdjson
+                                                  benchmark::benchmark radalign::warnings)
