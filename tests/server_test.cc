@@ -19,7 +19,7 @@
 #include "api/json.h"
 #include "radalign/v1/alignment.grpc.pb.h"
 #include "service/options.h"
-#include "vectors.h"
+#include "api_vectors.h"
 
 namespace radalign::service {
 namespace {
@@ -28,15 +28,7 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 using tcp = boost::asio::ip::tcp;
 
-v1::FitRequest VectorRequest(const std::string& file) {
-  const auto vector = testing::LoadJson(testing::VectorPath(file));
-  std::string json;
-  EXPECT_TRUE(
-      google::protobuf::util::MessageToJsonString(testing::Field(vector, "request"), &json).ok());
-  auto request = api::ParseJsonAs<v1::FitRequest>(json);
-  EXPECT_TRUE(request.ok()) << request.error().message;
-  return *request;
-}
+using testing::VectorRequest;
 
 std::unique_ptr<Server> StartServer() {
   ServerOptions options;

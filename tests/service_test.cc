@@ -22,22 +22,14 @@
 #include "service/metrics.h"
 #include "service/options.h"
 #include "service/worker_pool.h"
-#include "vectors.h"
+#include "api_vectors.h"
 
 namespace radalign::service {
 namespace {
 
 using api::ErrorCode;
 
-v1::FitRequest VectorRequest(const std::string& file) {
-  const auto vector = testing::LoadJson(testing::VectorPath(file));
-  std::string json;
-  EXPECT_TRUE(
-      google::protobuf::util::MessageToJsonString(testing::Field(vector, "request"), &json).ok());
-  auto request = api::ParseJsonAs<v1::FitRequest>(json);
-  EXPECT_TRUE(request.ok()) << request.error().message;
-  return *request;
-}
+using testing::VectorRequest;
 
 grpc::ByteBuffer ToBytes(const google::protobuf::Message& message) {
   grpc::ByteBuffer bytes;

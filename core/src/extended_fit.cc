@@ -13,6 +13,7 @@
 #include <string>
 
 #include "bias_model_internal.h"
+#include "nlopt_result.h"
 
 namespace radalign::core {
 
@@ -497,25 +498,6 @@ Solution SolveLevenbergMarquardt(const CostModel& model, const Columns& cols, co
   return s;
 }
 
-std::string ResultName(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS:
-      return "SUCCESS";
-    case nlopt::STOPVAL_REACHED:
-      return "STOPVAL_REACHED";
-    case nlopt::FTOL_REACHED:
-      return "FTOL_REACHED";
-    case nlopt::XTOL_REACHED:
-      return "XTOL_REACHED";
-    case nlopt::MAXEVAL_REACHED:
-      return "MAXEVAL_REACHED";
-    case nlopt::MAXTIME_REACHED:
-      return "MAXTIME_REACHED";
-    default:
-      return "FAILURE";
-  }
-}
-
 struct NelderMeadData {
   const CostModel* model;
   const Columns* cols;
@@ -562,7 +544,7 @@ StatusOr<Solution> SolveNelderMead(const CostModel& model, const Columns& cols,
     std::vector<double> x(n, 0.0);
     double f = s.cost;
     try {
-      s.termination = ResultName(opt.optimize(x, f));
+      s.termination = NloptResultName(opt.optimize(x, f));
     } catch (const nlopt::roundoff_limited&) {
       s.termination = "ROUNDOFF_LIMITED";  // x holds the best point found
       f = NelderMeadObjective(x, x, &data);

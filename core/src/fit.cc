@@ -10,6 +10,8 @@
 #include <numbers>
 #include <vector>
 
+#include "nlopt_result.h"
+
 namespace radalign::core {
 
 void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
@@ -143,25 +145,6 @@ Mat3 NormalMatrix(const Orientation& nominal, const AngleBias& theta, const Mat3
 
 namespace {
 
-std::string ResultName(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS:
-      return "SUCCESS";
-    case nlopt::STOPVAL_REACHED:
-      return "STOPVAL_REACHED";
-    case nlopt::FTOL_REACHED:
-      return "FTOL_REACHED";
-    case nlopt::XTOL_REACHED:
-      return "XTOL_REACHED";
-    case nlopt::MAXEVAL_REACHED:
-      return "MAXEVAL_REACHED";
-    case nlopt::MAXTIME_REACHED:
-      return "MAXTIME_REACHED";
-    default:
-      return "FAILURE";
-  }
-}
-
 struct NelderMeadData {
   const ReducedObjective* objective;
   int evaluations = 0;
@@ -285,7 +268,7 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     std::vector<double> x(3, 0.0);  // start at the nominal angles, as the paper
     double f = 0.0;
     try {
-      out.termination = ResultName(opt.optimize(x, f));
+      out.termination = NloptResultName(opt.optimize(x, f));
     } catch (const nlopt::roundoff_limited&) {
       out.termination = "ROUNDOFF_LIMITED";  // x holds the best point found
     } catch (const std::exception& e) {

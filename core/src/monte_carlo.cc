@@ -241,9 +241,11 @@ void AddExtendedBound(const Scenario& scenario, const std::vector<TargetSeries>&
     for (std::size_t i = 0; i < truth.size(); ++i) {
       const TargetSeries& s = truth[i];
       const std::size_t count = CountUpTo(s.time_s, point.time_s);
-      // The reference at the stamp and its velocity: straight lines have no acceleration.
+      // The clean reference at the stamp, b(t_k) = truth(t_k - dt) + dt v, and its velocity
+      // (straight lines); reference_m would carry the injected outliers into the bound.
+      const Vec3& velocity = scenario.targets[i].velocity_mps;
       for (std::size_t k = added[i]; k < count; ++k) {
-        fisher.Add(s.reference_m[k], scenario.targets[i].velocity_mps);
+        fisher.Add(s.truth_site_m[k] + scenario.sensor_bias.time_bias_s * velocity, velocity);
       }
       added[i] = count;
     }
