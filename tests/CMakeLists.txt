@@ -36,6 +36,18 @@ add_test(NAME cli_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
                  $<TARGET_FILE:radalign> ${RADALIGN_VECTORS_DIR})
 
+# api::ParseJson against protobuf's JSON parser, on alignment.proto and on a test schema with
+# every kind of field.
+add_library(radalign_json_test_types STATIC json_test_types.proto)
+target_link_libraries(radalign_json_test_types PUBLIC protobuf::libprotobuf)
+target_include_directories(radalign_json_test_types PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
+protobuf_generate(TARGET radalign_json_test_types LANGUAGE cpp
+                  IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}
+                  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
+radalign_add_test(fast_json_test fast_json_test.cc)
+target_link_libraries(fast_json_test PRIVATE radalign::api radalign_json_test_types
+                                             simdjson::simdjson)
+
 # The service (server/service): adapters, router, error mapping, settings and metrics without a
 # socket, and one in-process server on free ports.
 radalign_add_test(service_test service_test.cc)

@@ -10,6 +10,8 @@
 #include <numbers>
 #include <vector>
 
+#include "nlopt_result.h"
+
 namespace radalign::core {
 
 void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
@@ -143,25 +145,6 @@ Mat3 NormalMatrix(const Orientation& nominal, const AngleBias& theta, const Mat3
 
 namespace {
 
-std::string ResultName(nlopt::result r) {
-  switch (r) {
-    case nlopt::SUCCESS:
-      return "SUCCESS";
-    case nlopt::STOPVAL_REACHED:
-      return "STOPVAL_REACHED";
-    case nlopt::FTOL_REACHED:
-      return "FTOL_REACHED";
-    case nlopt::XTOL_REACHED:
-      return "XTOL_REACHED";
-    case nlopt::MAXEVAL_REACHED:
-      return "MAXEVAL_REACHED";
-    case nlopt::MAXTIME_REACHED:
-      return "MAXTIME_REACHED";
-    default:
-      return "FAILURE";
-  }
-}
-
 struct NelderMeadData {
   const ReducedObjective* objective;
   int evaluations = 0;
@@ -285,7 +268,7 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     std::vector<double> x(3, 0.0);  // start at the nominal angles, as the paper
     double f = 0.0;
     try {
-      out.termination = ResultName(opt.optimize(x, f));
+      out.termination = NloptResultName(opt.optimize(x, f));
     } catch (const nlopt::roundoff_limited&) {
       out.termination = "ROUNDOFF_LIMITED";  // x holds the best point found
     } catch (const std::exception& e) {
@@ -295,8 +278,9 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     out.evaluations = data.evaluations;
   }
   out.objective_m2 = objective(out.bias);
-  out.covariance = GaussNewtonCovariance(NormalMatrix(nominal, out.bias, about_nominal.scatter),
-                                         out.objective_m2, about_nominal.samples);
+  out.normal_matrix = NormalMatrix(nominal, out.bias, about_nominal.scatter);
+  out.covariance =
+      GaussNewtonCovariance(out.normal_matrix, out.objective_m2, about_nominal.samples);
   return out;
 }
 
@@ -389,8 +373,9 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
   out.rms_before_m = Rms(reduction.objective_m2, out.samples);
   out.rms_after_m = Rms(after_total, out.samples);
   out.solution.objective_m2 = after_total;
-  out.solution.covariance = GaussNewtonCovariance(
-      NormalMatrix(nominal, out.solution.bias, reduction.scatter), after_total, out.samples);
+  out.solution.normal_matrix = NormalMatrix(nominal, out.solution.bias, reduction.scatter);
+  out.solution.covariance =
+      GaussNewtonCovariance(out.solution.normal_matrix, after_total, out.samples);
   out.bias_stddev = out.solution.covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
 
   char buf[256];

@@ -56,7 +56,8 @@
 //
 // The paper's fit (parameters empty or {EPSILON, TAU, BETA_A}, squared loss, no noise model,
 // Nelder-Mead or closed form, initial zero) goes through FitAlignment (fit.h) and gives its
-// results exactly.
+// results exactly; the observability thresholds (on its normal matrix at the estimate, column-
+// normalised) and the outlier report (from its residuals) of this header apply to it as well.
 //
 // Observability. The Jacobian's columns are normalised to unit length (N~ = D N D with N = sum
 // J^T J at the start and D = diag(N)^-1/2, so that units do not matter) and the condition number
@@ -112,7 +113,8 @@ struct ExtendedFitOptions {
   // Converged when the step is small in scaled units: |D step| <= tol (|D theta| + tol), D =
   // sqrt(diag) of the Gauss-Newton matrix (each parameter in residual units) ...
   double parameter_tolerance = 1e-10;
-  // ... or an accepted step lowers the cost by less than this fraction of it.
+  // ... or the Gauss-Newton model predicts a decrease (g^T H^-1 g) below this fraction of the
+  // cost: the estimate is then within sqrt(3 n tol) standard deviations of the optimum.
   double function_tolerance = 1e-15;
 
   // Nelder-Mead (in the scaled units of the header comment).
@@ -130,7 +132,8 @@ struct ExtendedFitOptions {
   bool include_residuals = false;  // per-sample position residuals in the tracks
 };
 
-// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1).
+// A down-weighted sample: where it is and its final weight rho'(q) in (0, 1) (with the squared
+// loss, the Cauchy weight at the automatic scale, for the report only).
 struct Outlier {
   int track = 0;
   std::int64_t sample = 0;
@@ -163,7 +166,7 @@ struct ExtendedFitSummary {
   int iterations = 0;       // LM iterations, NM restarts; 0 for the closed form
   std::string termination;  // CONVERGED_PARAMETER, CONVERGED_FUNCTION, NO_FURTHER_DECREASE,
                             // MAX_ITERATIONS, XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED,
-                            // ROUNDOFF_LIMITED, CLOSED_FORM
+                            // ROUNDOFF_LIMITED, FORCED_STOP, CLOSED_FORM
   std::string message;      // one human-readable line
 
   double cost_before = 0.0;  // sum rho(q) at the start: m^2, or unitless in measurement space
@@ -178,6 +181,7 @@ struct ExtendedFitSummary {
   std::vector<TrackResidual> tracks;  // per track; residual_m on request (position space)
   std::vector<Outlier> outliers;
   std::vector<FlaggedTrack> flagged_tracks;
+  double time_s = 0.0;  // wall time of the call
 };
 
 // Validates the tracks (as FitAlignment, plus time_s when the time bias is in play) and the
