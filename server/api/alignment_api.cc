@@ -215,13 +215,26 @@ MaybeError CheckSine(const std::string& path, double value) {
   return std::nullopt;
 }
 
-// Sample by sample, so the first bad sample is the one reported.
+// Every check of CheckTrackValues on sample k, without building a field path (a few allocations a
+// column, ~0.6 us a sample: ten times the fit's own cost per sample).
+bool SampleValid(const v1::Track& track, int k) {
+  const double t = track.time_s(k);
+  // u^2 + v^2 <= 1 implies |u|, |v| <= 1.
+  return std::isfinite(t) && (k == 0 || t >= track.time_s(k - 1)) &&
+         core::IsValidBiconic({track.range_m(k), track.sin_phi_b(k), track.sin_phi_h(k)}) &&
+         std::isfinite(track.ref_north_m(k)) && std::isfinite(track.ref_up_m(k)) &&
+         std::isfinite(track.ref_east_m(k));
+}
+
+// Sample by sample, so the first bad sample is the one reported. The paths are built only for a
+// sample that fails SampleValid.
 MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
   const std::string base = Indexed("tracks", index);
   const auto path = [&base](std::string_view column, int k) {
     return Indexed(Field(base, column), static_cast<std::size_t>(k));
   };
   for (int k = 0; k < track.time_s_size(); ++k) {
+    if (SampleValid(track, k)) continue;
     RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
     if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
       return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +

@@ -12,6 +12,11 @@ namespace {
 
 template <class Request>
 std::optional<api::Error> DecodeBinary(const grpc::ByteBuffer& bytes, Request* message) {
+  // gRPC starts a unary handler without a message when the call is reset during its upload: the
+  // caller has gone, the request is not malformed.
+  if (!bytes.Valid()) {
+    return api::Error{api::ErrorCode::kCancelled, "request cancelled before its message arrived"};
+  }
   grpc::ByteBuffer copy(bytes);  // the reader consumes its buffer; slices are shared, not copied
   grpc::ProtoBufferReader reader(&copy);
   if (!reader.status().ok() || !message->ParseFromZeroCopyStream(&reader)) {
@@ -34,6 +39,9 @@ api::Result<grpc::ByteBuffer> EncodeBinary(const google::protobuf::Message& mess
 template <class Request, class Out, class Bytes, class Decode, class Compute, class Encode>
 api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, Encode encode,
                           CallToken& token, const ComputeOptions& options, CallReport* report) {
+  // A request can wait long in the queue; one whose caller left meanwhile is not decoded, which
+  // for a large JSON body is most of its cost.
+  if (token.CheckDeadline()) return Stopped(token);
   auto start = Clock::now();
   Request request;
   auto error = decode(input, &request);

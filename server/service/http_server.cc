@@ -33,6 +33,10 @@ constexpr std::uint32_t kHeaderLimitBytes = 16 * 1024;
 constexpr std::string_view kJson = "application/json";
 constexpr std::string_view kPrometheusText = "text/plain; version=0.0.4";
 constexpr std::chrono::seconds kLingerTime{2};
+// A flat_buffer reads at most its free capacity (but at least 512 bytes), and the parser consumes
+// each read whole, so the capacity left by the header would read a body 512 bytes at a time:
+// ~300 reads, each with an epoll_wait and a timer update, for a 150 KB Fit request.
+constexpr std::size_t kBodyReadBytes = 64 * 1024;
 constexpr int kClientClosedRequest = 499;  // nginx's status for the log and the metrics
 
 std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
@@ -188,6 +192,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   }
 
   void ReadBody() {
+    buffer_.reserve(kBodyReadBytes);
     stream_.expires_after(options().read_timeout);
     http::async_read(stream_, buffer_, *parser_,
                      beast::bind_front_handler(&Session::OnBody, shared_from_this()));
