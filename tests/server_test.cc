@@ -17,9 +17,9 @@
 
 #include "api/alignment_api.h"
 #include "api/json.h"
+#include "api_vectors.h"
 #include "radalign/v1/alignment.grpc.pb.h"
 #include "service/options.h"
-#include "api_vectors.h"
 
 namespace radalign::service {
 namespace {

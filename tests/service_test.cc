@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "api/json.h"
+#include "api_vectors.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
 #include "service/call.h"
@@ -22,7 +23,6 @@
 #include "service/metrics.h"
 #include "service/options.h"
 #include "service/worker_pool.h"
-#include "api_vectors.h"
 
 namespace radalign::service {
 namespace {

@@ -32,8 +32,8 @@ inline constexpr int Index(Parameter p) { return static_cast<int>(p); }
 
 // The schema's enum value names ("EPSILON", "RANGE_GAIN", ...), for messages.
 inline constexpr std::array<std::string_view, kParameterCount> kParameterNames = {
-    "EPSILON",    "TAU",        "BETA_A",    "EPSILON_A", "RANGE_BIAS",
-    "RANGE_GAIN", "TIME_BIAS", "SITE_NORTH", "SITE_UP",  "SITE_EAST"};
+    "EPSILON",    "TAU",       "BETA_A",     "EPSILON_A", "RANGE_BIAS",
+    "RANGE_GAIN", "TIME_BIAS", "SITE_NORTH", "SITE_UP",   "SITE_EAST"};
 
 inline constexpr std::string_view ParameterName(Parameter p) { return kParameterNames[Index(p)]; }
 
