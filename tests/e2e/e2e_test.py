@@ -781,13 +781,7 @@ class ShutdownTest(unittest.TestCase):
         server = self.start()
         # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
         # within the drain deadline.
-        request_json = paper_simulate_request(runs=200, include_tracks=False)
-        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
-        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
-        over_http = queue.Queue()
-        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
-                         daemon=True).start()
-        wait_for_in_flight(server, grpc=1, http=1)
+        request, over_grpc, over_http = self.simulate_in_flight(server, runs=200)
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
@@ -816,13 +810,7 @@ class ShutdownTest(unittest.TestCase):
     def test_past_the_drain_deadline_calls_end_cleanly_and_it_exits_0(self):
         server = self.start("--drain-timeout-s", "0.5")
         # Minutes of Monte Carlo: the server exits in time only if the drain deadline cancels it.
-        request_json = paper_simulate_request(runs=100_000, include_tracks=False)
-        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
-        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
-        over_http = queue.Queue()
-        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
-                         daemon=True).start()
-        wait_for_in_flight(server, grpc=1, http=1)
+        request, over_grpc, over_http = self.simulate_in_flight(server, runs=100_000)
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
@@ -859,6 +847,18 @@ class ShutdownTest(unittest.TestCase):
                 return status
             self.assertLess(time.monotonic(), deadline, "still SERVING 10 s after SIGTERM")
             time.sleep(0.05)
+
+    def simulate_in_flight(self, server, runs):
+        """One paper Simulate of `runs` runs over each transport, both in flight on return: the
+        request, the gRPC future and a queue that gets the HTTP reply (or its error)."""
+        request_json = paper_simulate_request(runs=runs, include_tracks=False)
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        over_grpc = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(request_json)),
+                         daemon=True).start()
+        wait_for_in_flight(server, grpc=1, http=1)
+        return request, over_grpc, over_http
 
     def post_catching(self, request_json):
         try:
