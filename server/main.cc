@@ -3,6 +3,7 @@
 // Prints "grpc listening on HOST:PORT" and "http listening on HOST:PORT" on stdout once both serve
 // (tests parse them). SIGTERM or SIGINT starts the graceful shutdown (Server::Shutdown) and the
 // process exits 0. Exit status 2: bad flags or environment; 1: cannot start.
+#include <malloc.h>
 #include <signal.h>
 
 #include <cstdlib>
@@ -16,7 +17,16 @@
 
 namespace {
 
+// glibc returns freed memory above 128 KiB to the kernel, so every large request paid again for the
+// pages of its buffers: 3,500 page faults and half the server's CPU per 100,000-sample gRPC Fit
+// (BENCHMARKS.md "Service load"). The pages are kept instead, up to the trim threshold.
+void KeepFreedMemory() {
+  mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's ceiling for a thread's arena
+  mallopt(M_TRIM_THRESHOLD, 256 << 20);
+}
+
 int Main(int argc, char** argv) {
+  KeepFreedMemory();
   using radalign::service::ParsedCommandLine;
   const std::vector<std::string> args(argv + 1, argv + argc);
   auto parsed = radalign::service::ParseCommandLine(

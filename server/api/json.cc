@@ -39,9 +39,10 @@ using google::protobuf::Reflection;
 // protobuf 3.21 refuses a document with more than 100 nested objects (json_stream_parser.cc,
 // kDefaultMaxRecursionDepth); the root object is depth 1 and arrays do not count.
 constexpr int kMaxObjectDepth = 100;
-// Documents up to this size reuse a parser per thread; larger ones get their own, so a thread does
-// not keep the ~5 bytes of index per input byte of the largest request it ever saw.
-constexpr std::size_t kReusedParserMax_bytes = std::size_t{1} << 20;
+// Documents up to this size reuse a parser per thread: a new parser's index (4 bytes per input byte,
+// touched per token) is fresh pages, ~1,400 faults for a 100,000-sample request. Larger ones get
+// their own, so a thread does not keep the buffers of the largest request it ever saw.
+constexpr std::size_t kReusedParserMax_bytes = std::size_t{16} << 20;
 // protobuf's JSON code resolves types by URL.
 constexpr std::string_view kTypeUrlPrefix = "type.googleapis.com";
 // How much of an offending value an error message quotes.
