@@ -19,6 +19,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <functional>
@@ -1078,6 +1079,81 @@ TEST(FastJsonNumbers, NegativeZeroAsProtobufReadsIt) {
   EXPECT_TRUE(std::signbit(parsed->tracks(0).range_m(2)));
   const Outcome reference = Protobuf(kFit, json);
   ASSERT_TRUE(reference.ok);
+  EXPECT_EQ(parsed->SerializeAsString(), reference.message->SerializeAsString());
+}
+
+// Number tokens of every shape the hot path reads itself (up to 19 significant digits, 8 at a
+// time) and of those it leaves to simdjson and strtod: each column value bit for bit as C strtod
+// rounds it, and the message equal to protobuf's.
+TEST(FastJsonNumbers, EveryTokenShapeRoundsAsStrtod) {
+  std::mt19937_64 rng(20261214);
+  const auto digits = [&rng](int n, bool first_nonzero) {
+    std::string out;
+    for (int i = 0; i < n; ++i) {
+      out += static_cast<char>('0' + (i == 0 && first_nonzero ? 1 + rng() % 9 : rng() % 10));
+    }
+    return out;
+  };
+  std::vector<std::string> tokens;
+  for (int i = 0; i < 60000; ++i) {
+    std::string t = rng() % 3 == 0 ? "-" : "";
+    const int shape = static_cast<int>(rng() % 5);
+    if (shape == 0) {  // the shortest form of a random double, as printers write it
+      double v;
+      do {
+        const std::uint64_t bits = rng();
+        std::memcpy(&v, &bits, sizeof v);
+      } while (!std::isfinite(v));
+      char buf[40];
+      std::snprintf(buf, sizeof buf, "%.17g", std::abs(v));
+      t += buf;
+    } else if (shape == 1) {  // an integer of 1 to 22 digits
+      t += digits(1 + static_cast<int>(rng() % 22), true);
+    } else {  // int.frac with leading zeros, up to 24 digits, maybe an exponent
+      t += rng() % 2 ? "0" : digits(1 + static_cast<int>(rng() % 10), true);
+      t += '.';
+      t.append(rng() % 4 == 0 ? rng() % 12 : 0, '0');
+      t += digits(1 + static_cast<int>(rng() % 14), false);
+      if (shape == 4) {
+        t += (rng() % 2 ? "e" : "E");
+        t += (rng() % 3 == 0 ? "+" : rng() % 2 ? "-" : "");
+        t += std::to_string(rng() % 330);
+      }
+    }
+    const double reference = std::strtod(t.c_str(), nullptr);
+    if (std::isfinite(reference)) tokens.push_back(std::move(t));
+  }
+  for (const char* edge :
+       {"0", "-0", "0.0", "-0.0", "0e0", "-0e-5", "4.9406564584124654e-324",
+        "2.2250738585072011e-308", "2.2250738585072014e-308", "1.7976931348623157e308",
+        "9007199254740993", "9999999999999999999", "18446744073709551615",
+        "0.1000000000000000055511151231257827", "1e-400", "123456789012345678e-5"}) {
+    tokens.emplace_back(edge);
+  }
+  std::string json = R"({"tracks": [{"rangeM": [)";
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    if (i) json += ", ";
+    json += tokens[i];
+  }
+  json += "]}]}";
+
+  const auto parsed = ParseJsonAs<v1::FitRequest>(json);
+  ASSERT_TRUE(parsed.ok()) << parsed.error().message;
+  const auto& column = parsed->tracks(0).range_m();
+  ASSERT_EQ(column.size(), static_cast<int>(tokens.size()));
+  int mismatches = 0;
+  for (std::size_t i = 0; i < tokens.size(); ++i) {
+    double expected = std::strtod(tokens[i].c_str(), nullptr);
+    // protobuf reads an integer token "-0" as the integer zero.
+    if (expected == 0 && tokens[i].find_first_of(".eE") == std::string::npos) expected = 0.0;
+    const double got = column[static_cast<int>(i)];
+    if (std::memcmp(&got, &expected, sizeof got) != 0 && ++mismatches <= 5) {
+      ADD_FAILURE() << tokens[i] << ": " << got << " (expected " << expected << ")";
+    }
+  }
+  EXPECT_EQ(mismatches, 0);
+  const Outcome reference = Protobuf(kFit, json);
+  ASSERT_TRUE(reference.ok) << reference.error;
   EXPECT_EQ(parsed->SerializeAsString(), reference.message->SerializeAsString());
 }
 

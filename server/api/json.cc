@@ -15,6 +15,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <memory>
 #include <stdexcept>
@@ -39,9 +40,9 @@ using google::protobuf::Reflection;
 // protobuf 3.21 refuses a document with more than 100 nested objects (json_stream_parser.cc,
 // kDefaultMaxRecursionDepth); the root object is depth 1 and arrays do not count.
 constexpr int kMaxObjectDepth = 100;
-// Documents up to this size reuse a parser per thread: a new parser's index (4 bytes per input byte,
-// touched per token) is fresh pages, ~1,400 faults for a 100,000-sample request. Larger ones get
-// their own, so a thread does not keep the buffers of the largest request it ever saw.
+// Documents up to this size reuse a parser per thread: a new parser's index (4 bytes per input
+// byte, touched per token) is fresh pages, ~1,400 faults for a 100,000-sample request. Larger ones
+// get their own, so a thread does not keep the buffers of the largest request it ever saw.
 constexpr std::size_t kReusedParserMax_bytes = std::size_t{16} << 20;
 // protobuf's JSON code resolves types by URL.
 constexpr std::string_view kTypeUrlPrefix = "type.googleapis.com";
@@ -384,22 +385,113 @@ class Parser {
     return true;
   }
 
-  // The hot path's double. simdjson 3.0.1 misreads numbers with more than 19 significant digits
-  // (0.1000000000000000055511151231257827 gives 4.1e-16), so those go to strtod; up to 19 it agrees
-  // with strtod bit for bit (checked on 2e6 random tokens). False when the value is not a plain
-  // JSON number that fits a double.
+  // The hot path's double. A plain token of up to 19 significant digits is read by PlainDouble;
+  // anything else by simdjson, except that simdjson 3.0.1 misreads numbers with more than 19
+  // significant digits (0.1000000000000000055511151231257827 gives 4.1e-16), so those go to strtod.
+  // Up to 19 digits simdjson agrees with strtod bit for bit (checked on 2e6 random tokens). False
+  // when the value is not a plain JSON number that fits a double.
   static bool FastDouble(od::value& value, double* out) {
+    const std::string_view token = TrimSpaces(value.raw_json_token());
+    if (PlainDouble(token, out)) return true;
     if (value.get_double().get(*out)) return false;
-    const std::string_view token = value.raw_json_token();
     // A token of up to 19 characters cannot hold 20 digits.
     if (token.size() > 19 && SignificantDigits(token) > 19) {
-      *out = StrtodC(std::string(TrimSpaces(token)).c_str(), nullptr);
+      *out = StrtodC(std::string(token).c_str(), nullptr);
     }
-    // protobuf's tokenizer reads "-0" as the integer 0, so +0.0; "-0.0" stays negative.
+    return KeepIntegerZeroPositive(token, out);
+  }
+
+  // protobuf's tokenizer reads "-0" as the integer 0, so +0.0; "-0.0" stays negative.
+  static bool KeepIntegerZeroPositive(std::string_view token, double* out) {
     if (*out == 0 && std::signbit(*out) && token.find_first_of(".eE") == std::string_view::npos) {
       *out = 0.0;
     }
     return true;
+  }
+
+  static bool IsDigit(char c) { return c >= '0' && c <= '9'; }
+
+  // Eight ASCII digits at p, by SWAR: each byte 0x30..0x39.
+  static bool EightDigits(const char* p) {
+    std::uint64_t v;
+    std::memcpy(&v, p, sizeof v);
+    return ((v & 0xF0F0F0F0F0F0F0F0) | (((v + 0x0606060606060606) & 0xF0F0F0F0F0F0F0F0) >> 4)) ==
+           0x3333333333333333;
+  }
+
+  // Their value: pairs, then quads, then the eight (little-endian bytes: the first digit lowest).
+  static std::uint64_t EightDigitsValue(const char* p) {
+    std::uint64_t v;
+    std::memcpy(&v, p, sizeof v);
+    v = (v & 0x0F0F0F0F0F0F0F0F) * 2561 >> 8;
+    v = (v & 0x00FF00FF00FF00FF) * 6553601 >> 16;
+    return (v & 0x0000FFFF0000FFFF) * 42949672960001 >> 32;
+  }
+
+  // Appends the digits from p to the mantissa (wrapping past 19 digits: the caller counts them).
+  static const char* ReadDigits(const char* p, const char* end, std::uint64_t* mantissa) {
+    while (end - p >= 8 && EightDigits(p)) {
+      *mantissa = *mantissa * 100000000 + EightDigitsValue(p);
+      p += 8;
+    }
+    while (p != end && IsDigit(*p)) *mantissa = *mantissa * 10 + static_cast<unsigned>(*p++ - '0');
+    return p;
+  }
+
+  // RFC 8259's number, -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?, of at most 19 significant
+  // digits and a decimal exponent simdjson's tables cover, rounded as simdjson rounds it after its
+  // digit-by-digit loop (Clinger's fast path, else Eisel-Lemire). False for anything else.
+  static bool PlainDouble(std::string_view token, double* out) {
+    const char* p = token.data();
+    const char* const end = p + token.size();
+    const bool negative = p != end && *p == '-';
+    p += negative;
+    if (p == end) return false;
+    std::uint64_t mantissa = 0;
+    std::int64_t digits = 0, exponent = 0;
+    bool integer = true;
+    if (*p == '0') {
+      ++p;
+    } else if (IsDigit(*p)) {
+      const char* start = p;
+      p = ReadDigits(p, end, &mantissa);
+      digits = p - start;
+    } else {
+      return false;
+    }
+    if (p != end && *p == '.') {
+      integer = false;
+      const char* fraction = ++p;
+      if (digits == 0) {
+        while (p != end && *p == '0') ++p;  // 0.000ddd: the zeros only scale
+      }
+      const char* significant = p;
+      p = ReadDigits(p, end, &mantissa);
+      if (p == fraction) return false;
+      digits += p - significant;
+      exponent = -(p - fraction);
+    }
+    if (p != end && (*p == 'e' || *p == 'E')) {
+      integer = false;
+      ++p;
+      const bool exponent_negative = p != end && *p == '-';
+      p += p != end && (*p == '-' || *p == '+');
+      const char* start = p;
+      std::int64_t e = 0;
+      while (p != end && IsDigit(*p) && p - start < 4) e = e * 10 + (*p++ - '0');
+      if (p == start || p != end) return false;  // no digits, or more than 4
+      exponent += exponent_negative ? -e : e;
+    }
+    if (p != end || digits > 19) return false;
+    if (mantissa == 0) {
+      *out = negative && !integer ? -0.0 : 0.0;
+      return true;
+    }
+    if (exponent < simdjson::internal::smallest_power ||
+        exponent > simdjson::internal::largest_power) {
+      return false;
+    }
+    return simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out);
   }
 
   static int SignificantDigits(std::string_view token) {
@@ -1090,18 +1182,35 @@ std::optional<Error> ParsePadded(od::parser& parser, const simdjson::padded_stri
   return InvalidArgument(reader.ErrorMessage());
 }
 
+// Documents up to kReusedParserMax_bytes share one parser a thread.
+od::parser& ThreadParser() {
+  thread_local od::parser parser;
+  return parser;
+}
+
 }  // namespace
+
+static_assert(kJsonPadding_bytes >= simdjson::SIMDJSON_PADDING);
+
+std::optional<Error> ParseJsonInPlace(const std::string& json, Message* message) {
+  if (json.capacity() - json.size() < kJsonPadding_bytes || json.size() > kReusedParserMax_bytes) {
+    return ParseJson(json, message);
+  }
+  message->Clear();
+  return ParsePadded(ThreadParser(),
+                     simdjson::padded_string_view(json.data(), json.size(), json.capacity()),
+                     message);
+}
 
 std::optional<Error> ParseJson(std::string_view json, Message* message) {
   message->Clear();
   if (json.size() <= kReusedParserMax_bytes) {
-    thread_local od::parser parser;
     thread_local std::string buffer;
     buffer.reserve(json.size() + simdjson::SIMDJSON_PADDING);
     buffer.assign(json);
     return ParsePadded(
-        parser, simdjson::padded_string_view(buffer.data(), buffer.size(), buffer.capacity()),
-        message);
+        ThreadParser(),
+        simdjson::padded_string_view(buffer.data(), buffer.size(), buffer.capacity()), message);
   }
   od::parser parser;
   const simdjson::padded_string padded(json.data(), json.size());

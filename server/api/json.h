@@ -43,6 +43,13 @@ namespace radalign::api {
 // Replaces `message` with the parsed value; std::nullopt on success. On error `message` is empty.
 std::optional<Error> ParseJson(std::string_view json, google::protobuf::Message* message);
 
+// The parser reads up to this many bytes past the end of the text.
+inline constexpr std::size_t kJsonPadding_bytes = 64;
+
+// ParseJson, reading `json` where it is, without a copy, when its capacity leaves
+// kJsonPadding_bytes after its size (an HTTP body reserved for it).
+std::optional<Error> ParseJsonInPlace(const std::string& json, google::protobuf::Message* message);
+
 template <class M>
 Result<M> ParseJsonAs(std::string_view json) {
   M message;

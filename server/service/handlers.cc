@@ -61,11 +61,8 @@ api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, En
 }
 
 template <class Request>
-std::optional<api::Error> DecodeJson(std::string_view json, Request* message) {
-  auto parsed = api::ParseJsonAs<Request>(json);
-  if (!parsed.ok()) return parsed.error();
-  *message = std::move(parsed).value();
-  return std::nullopt;
+std::optional<api::Error> DecodeJson(const std::string& json, Request* message) {
+  return api::ParseJsonInPlace(json, message);
 }
 
 api::Result<std::string> EncodeJson(const google::protobuf::Message& message) {
@@ -93,7 +90,7 @@ api::Result<grpc::ByteBuffer> GrpcSimulate(const grpc::ByteBuffer& request, Call
   return out;
 }
 
-api::Result<std::string> JsonFit(std::string_view request, CallToken& token,
+api::Result<std::string> JsonFit(const std::string& request, CallToken& token,
                                  const ComputeOptions& options, CallReport* report) {
   report->request_bytes = request.size();
   auto out = Pipeline<v1::FitRequest, std::string>(request, DecodeJson<v1::FitRequest>, ComputeFit,
@@ -102,7 +99,7 @@ api::Result<std::string> JsonFit(std::string_view request, CallToken& token,
   return out;
 }
 
-api::Result<std::string> JsonSimulate(std::string_view request, CallToken& token,
+api::Result<std::string> JsonSimulate(const std::string& request, CallToken& token,
                                       const ComputeOptions& options, CallReport* report) {
   report->request_bytes = request.size();
   auto out = Pipeline<v1::SimulateRequest, std::string>(request, DecodeJson<v1::SimulateRequest>,

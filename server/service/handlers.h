@@ -19,9 +19,9 @@ api::Result<grpc::ByteBuffer> GrpcFit(const grpc::ByteBuffer& request, CallToken
 api::Result<grpc::ByteBuffer> GrpcSimulate(const grpc::ByteBuffer& request, CallToken& token,
                                            const ComputeOptions& options, CallReport* report);
 
-api::Result<std::string> JsonFit(std::string_view request, CallToken& token,
+api::Result<std::string> JsonFit(const std::string& request, CallToken& token,
                                  const ComputeOptions& options, CallReport* report);
-api::Result<std::string> JsonSimulate(std::string_view request, CallToken& token,
+api::Result<std::string> JsonSimulate(const std::string& request, CallToken& token,
                                       const ComputeOptions& options, CallReport* report);
 
 }  // namespace radalign::service

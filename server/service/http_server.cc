@@ -16,6 +16,7 @@
 #include <utility>
 #include <vector>
 
+#include "api/json.h"
 #include "service/error_mapping.h"
 #include "service/handlers.h"
 #include "service/http_router.h"
@@ -193,6 +194,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
 
   void ReadBody() {
     buffer_.reserve(kBodyReadBytes);
+    // Room for the JSON parser's padding: it then reads the body where it is.
+    if (const auto length = ContentLength(*parser_)) {
+      parser_->get().body().reserve(*length + api::kJsonPadding_bytes);
+    }
     stream_.expires_after(options().read_timeout);
     http::async_read(stream_, buffer_, *parser_,
                      beast::bind_front_handler(&Session::OnBody, shared_from_this()));
