@@ -51,6 +51,36 @@ FitOptions WithSolver(Solver s) {
   return o;
 }
 
+// A track's samples as owned columns, and the view of them that FitAlignment reads in place.
+struct OwnedColumns {
+  std::string target_id;
+  std::vector<double> range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m;
+
+  explicit OwnedColumns(const FitTrack& t) : target_id(t.target_id) {
+    for (const Biconic& b : t.radar) {
+      range_m.push_back(b.range_m);
+      sin_phi_b.push_back(b.sin_phi_b);
+      sin_phi_h.push_back(b.sin_phi_h);
+    }
+    for (const Vec3& r : t.reference_m) {
+      ref_north_m.push_back(r[0]);
+      ref_up_m.push_back(r[1]);
+      ref_east_m.push_back(r[2]);
+    }
+  }
+  FitTrackColumns View() const {
+    return {target_id, range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m};
+  }
+};
+
+StatusOr<FitSummary> FitColumns(const Orientation& nominal, const std::vector<FitTrack>& tracks,
+                                const FitOptions& options, bool include_residuals) {
+  const std::vector<OwnedColumns> owned(tracks.begin(), tracks.end());
+  std::vector<FitTrackColumns> views;
+  for (const OwnedColumns& c : owned) views.push_back(c.View());
+  return FitAlignment(nominal, views, options, include_residuals);
+}
+
 TEST(Fit, ReducedObjectiveEqualsDirectSum) {
   for (const char* name : {"fit_noisy_raw.json", "fit_noiseless.json"}) {
     const testing::FitCase c = testing::LoadFitCase(name);
@@ -133,6 +163,26 @@ TEST(Fit, NoisyVectorReachesTheGlobalOptimum) {
     if (s == Solver::kNelderMead) {
       EXPECT_GT(fit->solution.evaluations, 50);
       EXPECT_LT(fit->solution.evaluations, 2000);
+    }
+  }
+}
+
+TEST(Fit, ColumnsInPlaceGiveTheAnswerOfTracksBitForBit) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
+  for (Solver s : {Solver::kNelderMead, Solver::kClosedForm, Solver::kLevenbergMarquardt}) {
+    const StatusOr<FitSummary> rows = FitAlignment(c.nominal, c.tracks, WithSolver(s), true);
+    const StatusOr<FitSummary> columns = FitColumns(c.nominal, c.tracks, WithSolver(s), true);
+    ASSERT_TRUE(rows.ok() && columns.ok());
+    EXPECT_EQ(columns->solution.bias, rows->solution.bias);
+    EXPECT_EQ(columns->solution.covariance, rows->solution.covariance);
+    EXPECT_EQ(columns->solution.objective_m2, rows->solution.objective_m2);
+    EXPECT_EQ(columns->rms_before_m, rows->rms_before_m);
+    EXPECT_EQ(columns->message, rows->message);
+    ASSERT_EQ(columns->tracks.size(), rows->tracks.size());
+    for (std::size_t i = 0; i < rows->tracks.size(); ++i) {
+      EXPECT_EQ(columns->tracks[i].target_id, rows->tracks[i].target_id);
+      EXPECT_EQ(columns->tracks[i].rms_after_m, rows->tracks[i].rms_after_m);
+      EXPECT_EQ(columns->tracks[i].residual_m, rows->tracks[i].residual_m);
     }
   }
 }
@@ -228,7 +278,7 @@ std::vector<FitTrack> LineOfSightTrack(int samples) {
 }
 
 TEST(FitRefusal, NoSamples) {
-  const auto fit = FitAlignment({}, {}, {}, false);
+  const auto fit = FitAlignment({}, std::vector<FitTrack>{}, {}, false);
   ASSERT_FALSE(fit.ok());
   EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(fit.status().message().find("no samples"), std::string::npos);
@@ -277,6 +327,15 @@ TEST(FitRefusal, NonFiniteAndOutOfDomainValuesNameTheSample) {
     ASSERT_FALSE(fit.ok());
     EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(fit.status().message().find(c.expect), std::string::npos) << fit.status().message();
+    // The same samples read in place as columns; a short column is named by its length.
+    const bool short_column = tracks[0].reference_m.size() != tracks[0].radar.size();
+    const auto in_place = FitColumns({}, tracks, {}, false);
+    ASSERT_FALSE(in_place.ok());
+    EXPECT_EQ(in_place.status().code(), StatusCode::kInvalidArgument);
+    EXPECT_NE(
+        in_place.status().message().find(short_column ? "columns of 10 and 9 samples" : c.expect),
+        std::string::npos)
+        << in_place.status().message();
   }
 }
 

@@ -24,24 +24,35 @@ void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
   ++samples;
 }
 
-void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
-                             const Mat3& reference_rotation) {
-  // Local accumulators stay in registers; members would be stored and reloaded every sample, since
-  // the inputs might alias them.
+namespace {
+
+// Adds S, E and J of the samples to `out`. The sums stay in local registers: members would be
+// stored and reloaded every sample, since the inputs might alias them.
+template <class Reference>
+void Accumulate(std::span<const Vec3> antenna_m, Reference reference_at,
+                const Mat3& reference_rotation, AlignmentReduction* out) {
   const Mat3 w = reference_rotation;
   Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
   double j = 0.0;
   for (std::size_t k = 0; k < antenna_m.size(); ++k) {
     const Vec3 a = antenna_m[k];
-    const Vec3 e = w * a - reference_m[k];
+    const Vec3 e = w * a - reference_at(k);
     s.noalias() += a * a.transpose();
     e_sum.noalias() += e * a.transpose();
     j += e.squaredNorm();
   }
-  scatter += s;
-  cross_error += e_sum;
-  objective_m2 += j;
-  samples += static_cast<std::int64_t>(antenna_m.size());
+  out->scatter += s;
+  out->cross_error += e_sum;
+  out->objective_m2 += j;
+  out->samples += static_cast<std::int64_t>(antenna_m.size());
+}
+
+}  // namespace
+
+void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
+                             const Mat3& reference_rotation) {
+  Accumulate(
+      antenna_m, [reference_m](std::size_t k) { return reference_m[k]; }, reference_rotation, this);
 }
 
 void AlignmentReduction::Merge(const AlignmentReduction& other) {
@@ -290,7 +301,20 @@ std::string SamplePath(std::size_t track, std::size_t sample) {
   return "tracks[" + std::to_string(track) + "].samples[" + std::to_string(sample) + "]";
 }
 
-Status CheckLengths(const std::vector<FitTrack>& tracks) {
+// Both layouts of a track, sample by sample.
+std::size_t Samples(const FitTrack& t) { return t.radar.size(); }
+Biconic RadarAt(const FitTrack& t, std::size_t k) { return t.radar[k]; }
+Vec3 ReferenceAt(const FitTrack& t, std::size_t k) { return t.reference_m[k]; }
+
+std::size_t Samples(const FitTrackColumns& t) { return t.range_m.size(); }
+Biconic RadarAt(const FitTrackColumns& t, std::size_t k) {
+  return {.range_m = t.range_m[k], .sin_phi_b = t.sin_phi_b[k], .sin_phi_h = t.sin_phi_h[k]};
+}
+Vec3 ReferenceAt(const FitTrackColumns& t, std::size_t k) {
+  return {t.ref_north_m[k], t.ref_up_m[k], t.ref_east_m[k]};
+}
+
+Status CheckLengths(std::span<const FitTrack> tracks) {
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const FitTrack& t = tracks[i];
     if (t.reference_m.size() != t.radar.size()) {
@@ -307,11 +331,28 @@ Status CheckLengths(const std::vector<FitTrack>& tracks) {
   return Status::Ok();
 }
 
-Status CheckSample(const FitTrack& t, std::size_t track, std::size_t k) {
-  if (const Status s = CheckBiconic(t.radar[k]); !s.ok()) {
+Status CheckLengths(std::span<const FitTrackColumns> tracks) {
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const FitTrackColumns& t = tracks[i];
+    const std::size_t n = t.range_m.size();
+    for (const std::size_t size : {t.sin_phi_b.size(), t.sin_phi_h.size(), t.ref_north_m.size(),
+                                   t.ref_up_m.size(), t.ref_east_m.size()}) {
+      if (size != n) {
+        return Status::InvalidArgument("tracks[" + std::to_string(i) + "]: columns of " +
+                                       std::to_string(n) + " and " + std::to_string(size) +
+                                       " samples");
+      }
+    }
+  }
+  return Status::Ok();
+}
+
+template <class Track>
+Status CheckSample(const Track& t, std::size_t track, std::size_t k) {
+  if (const Status s = CheckBiconic(RadarAt(t, k)); !s.ok()) {
     return Status::InvalidArgument(SamplePath(track, k) + ": " + s.message());
   }
-  if (!t.reference_m[k].allFinite()) {
+  if (!ReferenceAt(t, k).allFinite()) {
     return Status::InvalidArgument(SamplePath(track, k) + ": non-finite reference position");
   }
   return Status::Ok();
@@ -321,29 +362,55 @@ double Rms(double sum_squares, std::int64_t n) {
   return n > 0 ? std::sqrt(sum_squares / static_cast<double>(n)) : 0.0;
 }
 
-}  // namespace
+// S, E and J of a track about w, in one pass that also checks every sample (without a branch, so
+// that the loop stays tight); false if one is outside the domain, and then the sums are void.
+// The sums stay in local registers, as in Accumulate.
+template <class Track>
+bool ReduceTrack(const Track& t, const Mat3& reference_rotation, AlignmentReduction* out) {
+  const Mat3 w = reference_rotation;
+  Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
+  double j = 0.0;
+  bool valid = true;
+  const std::size_t n = Samples(t);
+  for (std::size_t k = 0; k < n; ++k) {
+    const Biconic radar = RadarAt(t, k);
+    const Vec3 b = ReferenceAt(t, k);
+    valid &= IsValidBiconic(radar) & b.allFinite();
+    const Vec3 a = BiconicToAntenna(radar);
+    const Vec3 e = w * a - b;
+    s.noalias() += a * a.transpose();
+    e_sum.noalias() += e * a.transpose();
+    j += e.squaredNorm();
+  }
+  out->scatter += s;
+  out->cross_error += e_sum;
+  out->objective_m2 += j;
+  out->samples += static_cast<std::int64_t>(n);
+  return valid;
+}
 
-StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
-                                  const FitOptions& options, bool include_residuals) {
+template <class Track>
+StatusOr<FitSummary> FitTracks(const Orientation& nominal, std::span<const Track> tracks,
+                               const FitOptions& options, bool include_residuals) {
   if (const Status s = CheckLengths(tracks); !s.ok()) return s;
   const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
 
-  // One pass converts, checks and reduces each sample; the antenna vectors are kept for the
-  // residuals, and each track's reduction about the nominal holds its exact RMS before.
+  // One pass checks, converts and reduces each sample; each track's reduction about the nominal
+  // holds its exact RMS before.
   FitSummary out;
   out.tracks.resize(tracks.size());
   AlignmentReduction reduction;
-  std::vector<std::vector<Vec3>> antenna(tracks.size());
   for (std::size_t i = 0; i < tracks.size(); ++i) {
-    const FitTrack& t = tracks[i];
-    antenna[i].reserve(t.radar.size());
-    for (std::size_t k = 0; k < t.radar.size(); ++k) {
-      if (!IsValidBiconic(t.radar[k]) || !t.reference_m[k].allFinite()) return CheckSample(t, i, k);
-      antenna[i].push_back(BiconicToAntenna(t.radar[k]));
-    }
+    const Track& t = tracks[i];
     AlignmentReduction track_reduction;
-    track_reduction.Add(antenna[i], t.reference_m, w_nominal);
-    out.tracks[i].target_id = t.target_id;
+    if (!ReduceTrack(t, w_nominal, &track_reduction)) {
+      for (std::size_t k = 0;; ++k) {
+        if (!IsValidBiconic(RadarAt(t, k)) || !ReferenceAt(t, k).allFinite()) {
+          return CheckSample(t, i, k);
+        }
+      }
+    }
+    out.tracks[i].target_id = std::string(t.target_id);
     out.tracks[i].samples = track_reduction.samples;
     out.tracks[i].rms_before_m = Rms(track_reduction.objective_m2, track_reduction.samples);
     reduction.Merge(track_reduction);
@@ -359,10 +426,11 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
   double after_total = 0.0;
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     TrackResidual& r = out.tracks[i];
-    if (include_residuals) r.residual_m.reserve(antenna[i].size());
+    const std::size_t n = Samples(tracks[i]);
+    if (include_residuals) r.residual_m.reserve(n);
     double after = 0.0;
-    for (std::size_t k = 0; k < antenna[i].size(); ++k) {
-      const Vec3 e = w_hat * antenna[i][k] - tracks[i].reference_m[k];
+    for (std::size_t k = 0; k < n; ++k) {
+      const Vec3 e = w_hat * BiconicToAntenna(RadarAt(tracks[i], k)) - ReferenceAt(tracks[i], k);
       after += e.squaredNorm();
       if (include_residuals) r.residual_m.push_back(e);
     }
@@ -391,6 +459,19 @@ StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<
       out.solution.condition_number);
   out.message = buf;
   return out;
+}
+
+}  // namespace
+
+StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
+                                  const FitOptions& options, bool include_residuals) {
+  return FitTracks(nominal, std::span<const FitTrack>(tracks), options, include_residuals);
+}
+
+StatusOr<FitSummary> FitAlignment(const Orientation& nominal,
+                                  std::span<const FitTrackColumns> tracks,
+                                  const FitOptions& options, bool include_residuals) {
+  return FitTracks(nominal, tracks, options, include_residuals);
 }
 
 }  // namespace radalign::core

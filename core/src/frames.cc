@@ -98,15 +98,6 @@ Status CheckBiconic(const Biconic& b) {
   return Status::InvalidArgument("sin_phi_b^2 + sin_phi_h^2 > 1");  // the only rule left
 }
 
-Vec3 DirectionCosines(double sin_phi_b, double sin_phi_h) {
-  const double c2 = 1.0 - sin_phi_b * sin_phi_b - sin_phi_h * sin_phi_h;
-  return {std::sqrt(c2 > 0.0 ? c2 : 0.0), sin_phi_b, sin_phi_h};
-}
-
-Vec3 BiconicToAntenna(const Biconic& b) {
-  return b.range_m * DirectionCosines(b.sin_phi_b, b.sin_phi_h);
-}
-
 Biconic AntennaToBiconic(const Vec3& r_a) {
   const double range = r_a.norm();
   return {range, r_a[1] / range, r_a[2] / range};

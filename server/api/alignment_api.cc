@@ -5,6 +5,7 @@
 #include <cmath>
 #include <exception>
 #include <new>
+#include <span>
 #include <string>
 #include <string_view>
 #include <utility>
@@ -367,6 +368,20 @@ core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_re
   return out;
 }
 
+// A view of the message's columns; the request outlives it.
+core::FitTrackColumns ColumnsOf(const v1::Track& t) {
+  const auto column = [](const google::protobuf::RepeatedField<double>& c) {
+    return std::span<const double>(c.data(), static_cast<std::size_t>(c.size()));
+  };
+  return {.target_id = t.target_id(),
+          .range_m = column(t.range_m()),
+          .sin_phi_b = column(t.sin_phi_b()),
+          .sin_phi_h = column(t.sin_phi_h()),
+          .ref_north_m = column(t.ref_north_m()),
+          .ref_up_m = column(t.ref_up_m()),
+          .ref_east_m = column(t.ref_east_m())};
+}
+
 core::FitTrack ToCore(const v1::Track& t) {
   core::FitTrack out;
   out.target_id = t.target_id();
@@ -668,16 +683,20 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = ValidateFitRequest(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
-    std::vector<core::FitTrack> tracks;
-    tracks.reserve(request.tracks_size());
-    for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
     if (WantsExtendedFit(request.options())) {
+      std::vector<core::FitTrack> tracks;
+      tracks.reserve(request.tracks_size());
+      for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
       auto summary =
           core::FitExtended(ToCore(request.nominal()), tracks,
                             ToCoreExtended(request.options(), request.include_residuals()));
       if (!summary.ok()) return FromCore(summary.status());
       return ToProto(*summary, tracks);
     }
+    // The paper's fit reads the columns in place: no copy of the samples.
+    std::vector<core::FitTrackColumns> tracks;
+    tracks.reserve(request.tracks_size());
+    for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
     auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
                                       request.include_residuals());
     if (!summary.ok()) return FromCore(summary.status());

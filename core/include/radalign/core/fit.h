@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "radalign/core/frames.h"
@@ -103,6 +104,13 @@ struct FitTrack {
   std::vector<Vec3> reference_m;  // true site-frame positions at the same instants
 };
 
+// The same samples as columns, as the API's messages carry them: a view of them, not a copy.
+struct FitTrackColumns {
+  std::string_view target_id;
+  std::span<const double> range_m, sin_phi_b, sin_phi_h;      // radar, antenna frame
+  std::span<const double> ref_north_m, ref_up_m, ref_east_m;  // reference, site frame
+};
+
 struct TrackResidual {
   std::string target_id;
   std::int64_t samples = 0;
@@ -124,6 +132,10 @@ struct FitSummary {
 
 // Validates the samples (finite, R > 0, u^2 + v^2 <= 1, equal lengths) and fits.
 StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
+                                  const FitOptions& options, bool include_residuals);
+// The same fit of the same samples read in place: the same answer, bit for bit.
+StatusOr<FitSummary> FitAlignment(const Orientation& nominal,
+                                  std::span<const FitTrackColumns> tracks,
                                   const FitOptions& options, bool include_residuals);
 
 }  // namespace radalign::core

@@ -78,9 +78,15 @@ inline bool IsValidBiconic(const Biconic& b) {
 Status CheckBiconic(const Biconic& b);
 
 // p = [sqrt(1 - u^2 - v^2), u, v]. Requires u^2 + v^2 <= 1 (clamped at the rim against rounding).
-Vec3 DirectionCosines(double sin_phi_b, double sin_phi_h);
+// Inline, as the fit's per-sample loops call them.
+inline Vec3 DirectionCosines(double sin_phi_b, double sin_phi_h) {
+  const double c2 = 1.0 - sin_phi_b * sin_phi_b - sin_phi_h * sin_phi_h;
+  return {std::sqrt(c2 > 0.0 ? c2 : 0.0), sin_phi_b, sin_phi_h};
+}
 
-Vec3 BiconicToAntenna(const Biconic& b);
+inline Vec3 BiconicToAntenna(const Biconic& b) {
+  return b.range_m * DirectionCosines(b.sin_phi_b, b.sin_phi_h);
+}
 // Requires r_a != 0 and xa >= 0 (the biconic domain); call InBiconicDomain first where unsure.
 Biconic AntennaToBiconic(const Vec3& r_a);
 bool InBiconicDomain(const Vec3& r_a);
