@@ -138,6 +138,20 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
        "tracks[0].ref_up_m[3]: must be finite"},
       {"reference infinite", [](auto& r) { r.mutable_tracks(2)->set_ref_north_m(0, -kInf); },
        "tracks[2].ref_north_m[0]: must be finite"},
+      // Two bad samples: the first in track and sample order is named, whichever rule it breaks
+      // (the paper's fit checks the times apart from the other values).
+      {"bad range before a decreasing time",
+       [](auto& r) {
+         r.mutable_tracks(0)->set_range_m(1, 0.0);
+         r.mutable_tracks(0)->set_time_s(3, 0.0);
+       },
+       "tracks[0].range_m[1]: must be > 0"},
+      {"decreasing time before a bad reference",
+       [](auto& r) {
+         r.mutable_tracks(1)->set_time_s(2, 0.0);
+         r.mutable_tracks(2)->set_ref_up_m(0, kNaN);
+       },
+       "tracks[1].time_s[2]: decreases"},
       {"nominal NaN", [](auto& r) { r.mutable_nominal()->set_beta_a_rad(kNaN); },
        "nominal.beta_a_rad: must be finite"},
       {"nominal infinite", [](auto& r) { r.mutable_nominal()->set_epsilon_a_rad(kInf); },
@@ -231,6 +245,9 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
         << c.name << ": got \"" << response.error().message << "\", expected it to start with \""
         << c.expected << "\"";
     EXPECT_EQ(response.error().message.find('\n'), std::string::npos) << c.name;
+    const auto validated = ValidateFitRequest(request);
+    ASSERT_TRUE(validated.has_value()) << c.name;
+    EXPECT_EQ(validated->message, response.error().message) << c.name;
   }
 }
 

@@ -556,9 +556,8 @@ core::TrackSource Source(const v1::SimulateRequest& r) {
   return core::TrackSource::kFiltered;
 }
 
-}  // namespace
-
-std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Limits& limits) {
+// Everything of a FitRequest but the values of its samples.
+MaybeError CheckFitRequestShape(const v1::FitRequest& request, const Limits& limits) {
   RADALIGN_RETURN_IF_ERROR(CheckOrientation("nominal", request.nominal()));
   RADALIGN_RETURN_IF_ERROR(CheckFitOptions("options", request.options(), limits));
   if (request.tracks_size() == 0) return Invalid("tracks", "at least one track is required");
@@ -573,10 +572,33 @@ std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Lim
                              " samples in total, over the limit of " +
                              std::to_string(limits.max_fit_samples));
   }
+  return std::nullopt;
+}
+
+MaybeError CheckFitRequestValues(const v1::FitRequest& request) {
   for (int i = 0; i < request.tracks_size(); ++i) {
     RADALIGN_RETURN_IF_ERROR(CheckTrackValues(static_cast<std::size_t>(i), request.tracks(i)));
   }
   return std::nullopt;
+}
+
+// The checks of CheckFitRequestValues that the paper's fit does not make itself: every time finite
+// and none decreasing.
+bool TimesValid(const v1::FitRequest& request) {
+  for (const v1::Track& track : request.tracks()) {
+    const auto& t = track.time_s();
+    bool valid = true;
+    for (int k = 0; k < t.size(); ++k) valid &= std::isfinite(t[k]) & (k == 0 || t[k] >= t[k - 1]);
+    if (!valid) return false;
+  }
+  return true;
+}
+
+}  // namespace
+
+std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Limits& limits) {
+  RADALIGN_RETURN_IF_ERROR(CheckFitRequestShape(request, limits));
+  return CheckFitRequestValues(request);
 }
 
 std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
@@ -681,9 +703,10 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 }
 
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
-  if (auto error = ValidateFitRequest(request, limits)) return *std::move(error);
+  if (auto error = CheckFitRequestShape(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
     if (WantsExtendedFit(request.options())) {
+      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
       std::vector<core::FitTrack> tracks;
       tracks.reserve(request.tracks_size());
       for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
@@ -693,13 +716,21 @@ Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits)
       if (!summary.ok()) return FromCore(summary.status());
       return ToProto(*summary, tracks);
     }
-    // The paper's fit reads the columns in place: no copy of the samples.
+    // The paper's fit reads the columns in place, no copy of the samples, and checks each sample's
+    // domain in the same pass; the samples are walked for the error's field path only when a
+    // check fails. A request with a bad sample gets the same error as from ValidateFitRequest.
+    if (!TimesValid(request)) {
+      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
+    }
     std::vector<core::FitTrackColumns> tracks;
     tracks.reserve(request.tracks_size());
     for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
     auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
                                       request.include_residuals());
-    if (!summary.ok()) return FromCore(summary.status());
+    if (!summary.ok()) {
+      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
+      return FromCore(summary.status());
+    }
     return ToProto(*summary);
   });
 }
