@@ -187,6 +187,27 @@ TEST(Fit, ColumnsInPlaceGiveTheAnswerOfTracksBitForBit) {
   }
 }
 
+// Without residuals the RMS after comes from each track's moments re-expanded about the estimate,
+// with them sample by sample; on noisy and on noiseless data the two agree.
+TEST(Fit, RmsAfterFromMomentsMatchesTheSampleSum) {
+  for (const char* name : {"fit_noisy_raw.json", "fit_noiseless.json"}) {
+    const testing::FitCase c = testing::LoadFitCase(name);
+    const StatusOr<FitSummary> moments = FitAlignment(c.nominal, c.tracks, {}, false);
+    const StatusOr<FitSummary> samples = FitAlignment(c.nominal, c.tracks, {}, true);
+    ASSERT_TRUE(moments.ok() && samples.ok());
+    EXPECT_EQ(moments->solution.bias, samples->solution.bias);
+    const double tolerance_m = 1e-12 * samples->rms_before_m;
+    EXPECT_NEAR(moments->rms_after_m, samples->rms_after_m, tolerance_m) << name;
+    for (std::size_t i = 0; i < samples->tracks.size(); ++i) {
+      EXPECT_NEAR(moments->tracks[i].rms_after_m, samples->tracks[i].rms_after_m, tolerance_m)
+          << name << " track " << i;
+    }
+    EXPECT_NEAR(moments->solution.objective_m2, samples->solution.objective_m2,
+                1e-9 * samples->solution.objective_m2 + 1e-12)
+        << name;
+  }
+}
+
 TEST(Fit, NelderMeadAgreesWithClosedFormOnRandomGeometries) {
   Rng rng(21);
   for (int trial = 0; trial < 20; ++trial) {

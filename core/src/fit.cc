@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <nlopt.hpp>
 #include <numbers>
+#include <optional>
 #include <vector>
 
 #include "nlopt_result.h"
@@ -389,6 +390,20 @@ bool ReduceTrack(const Track& t, const Mat3& reference_rotation, AlignmentReduct
   return valid;
 }
 
+// J about `to` from the moments about `from` (AlignmentReduction::About), without a pass over the
+// samples, when that is accurate: with Q = tr(D^T D S) its terms are bounded by M = (sqrt(J) +
+// sqrt(Q))^2, the rounding error is a few ulp of M, and J2 >= 1e-3 M loses at most three of the
+// sixteen digits. A nearly exact fit (noiseless data) cancels more, and gets std::nullopt.
+std::optional<double> ObjectiveAbout(const AlignmentReduction& about_from, const Mat3& from,
+                                     const Mat3& to) {
+  const Mat3 d = to - from;
+  const double q = ((d * about_from.scatter).cwiseProduct(d)).sum();
+  const double bound = std::pow(std::sqrt(about_from.objective_m2) + std::sqrt(q), 2);
+  const double j2 = about_from.About(from, to).objective_m2;
+  if (!(j2 >= 1e-3 * bound)) return std::nullopt;
+  return j2;
+}
+
 template <class Track>
 StatusOr<FitSummary> FitTracks(const Orientation& nominal, std::span<const Track> tracks,
                                const FitOptions& options, bool include_residuals) {
@@ -400,9 +415,10 @@ StatusOr<FitSummary> FitTracks(const Orientation& nominal, std::span<const Track
   FitSummary out;
   out.tracks.resize(tracks.size());
   AlignmentReduction reduction;
+  std::vector<AlignmentReduction> per_track(tracks.size());
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const Track& t = tracks[i];
-    AlignmentReduction track_reduction;
+    AlignmentReduction& track_reduction = per_track[i];
     if (!ReduceTrack(t, w_nominal, &track_reduction)) {
       for (std::size_t k = 0;; ++k) {
         if (!IsValidBiconic(RadarAt(t, k)) || !ReferenceAt(t, k).allFinite()) {
@@ -422,10 +438,17 @@ StatusOr<FitSummary> FitTracks(const Orientation& nominal, std::span<const Track
   out.corrected = WithBias(nominal, out.solution.bias);
   const Mat3 w_hat = SiteToAntenna(out.corrected).transpose();
 
-  // Residuals sample by sample: exact, where the reduced objective is only exact up to rounding.
   double after_total = 0.0;
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     TrackResidual& r = out.tracks[i];
+    if (!include_residuals) {
+      if (const std::optional<double> after = ObjectiveAbout(per_track[i], w_nominal, w_hat)) {
+        r.rms_after_m = Rms(*after, r.samples);
+        after_total += *after;
+        continue;
+      }
+    }
+    // Sample by sample: the residuals were asked for, or the moments lose too many digits.
     const std::size_t n = Samples(tracks[i]);
     if (include_residuals) r.residual_m.reserve(n);
     double after = 0.0;
