@@ -27,17 +27,22 @@ void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
 
 namespace {
 
-// Adds S, E and J of the samples to `out`. The sums stay in local registers: members would be
-// stored and reloaded every sample, since the inputs might alias them.
-template <class Reference>
-void Accumulate(std::span<const Vec3> antenna_m, Reference reference_at,
-                const Mat3& reference_rotation, AlignmentReduction* out) {
+// Adds S, E and J of samples 0 .. n-1 to `out`; `sample(k, a, b)` sets the antenna and reference
+// vectors of sample k and says whether it is valid, and the result is whether all were (without a
+// branch, so that the loop stays tight; with an invalid sample the sums are void). The sums stay in
+// local registers: members would be stored and reloaded every sample, since the inputs might alias
+// them.
+template <class Sample>
+bool Accumulate(std::size_t n, const Mat3& reference_rotation, Sample sample,
+                AlignmentReduction* out) {
   const Mat3 w = reference_rotation;
   Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
   double j = 0.0;
-  for (std::size_t k = 0; k < antenna_m.size(); ++k) {
-    const Vec3 a = antenna_m[k];
-    const Vec3 e = w * a - reference_at(k);
+  bool valid = true;
+  for (std::size_t k = 0; k < n; ++k) {
+    Vec3 a, b;
+    valid &= sample(k, a, b);
+    const Vec3 e = w * a - b;
     s.noalias() += a * a.transpose();
     e_sum.noalias() += e * a.transpose();
     j += e.squaredNorm();
@@ -45,7 +50,8 @@ void Accumulate(std::span<const Vec3> antenna_m, Reference reference_at,
   out->scatter += s;
   out->cross_error += e_sum;
   out->objective_m2 += j;
-  out->samples += static_cast<std::int64_t>(antenna_m.size());
+  out->samples += static_cast<std::int64_t>(n);
+  return valid;
 }
 
 }  // namespace
@@ -53,7 +59,13 @@ void Accumulate(std::span<const Vec3> antenna_m, Reference reference_at,
 void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
                              const Mat3& reference_rotation) {
   Accumulate(
-      antenna_m, [reference_m](std::size_t k) { return reference_m[k]; }, reference_rotation, this);
+      antenna_m.size(), reference_rotation,
+      [&](std::size_t k, Vec3& a, Vec3& b) {
+        a = antenna_m[k];
+        b = reference_m[k];
+        return true;
+      },
+      this);
 }
 
 void AlignmentReduction::Merge(const AlignmentReduction& other) {
@@ -363,31 +375,19 @@ double Rms(double sum_squares, std::int64_t n) {
   return n > 0 ? std::sqrt(sum_squares / static_cast<double>(n)) : 0.0;
 }
 
-// S, E and J of a track about w, in one pass that also checks every sample (without a branch, so
-// that the loop stays tight); false if one is outside the domain, and then the sums are void.
-// The sums stay in local registers, as in Accumulate.
+// S, E and J of a track about w, in one pass that also checks every sample; false if one is outside
+// the domain.
 template <class Track>
 bool ReduceTrack(const Track& t, const Mat3& reference_rotation, AlignmentReduction* out) {
-  const Mat3 w = reference_rotation;
-  Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
-  double j = 0.0;
-  bool valid = true;
-  const std::size_t n = Samples(t);
-  for (std::size_t k = 0; k < n; ++k) {
-    const Biconic radar = RadarAt(t, k);
-    const Vec3 b = ReferenceAt(t, k);
-    valid &= IsValidBiconic(radar) & b.allFinite();
-    const Vec3 a = BiconicToAntenna(radar);
-    const Vec3 e = w * a - b;
-    s.noalias() += a * a.transpose();
-    e_sum.noalias() += e * a.transpose();
-    j += e.squaredNorm();
-  }
-  out->scatter += s;
-  out->cross_error += e_sum;
-  out->objective_m2 += j;
-  out->samples += static_cast<std::int64_t>(n);
-  return valid;
+  return Accumulate(
+      Samples(t), reference_rotation,
+      [&t](std::size_t k, Vec3& a, Vec3& b) {
+        const Biconic radar = RadarAt(t, k);
+        b = ReferenceAt(t, k);
+        a = BiconicToAntenna(radar);
+        return IsValidBiconic(radar) & b.allFinite();
+      },
+      out);
 }
 
 // J about `to` from the moments about `from` (AlignmentReduction::About), without a pass over the
