@@ -1573,12 +1573,45 @@ std::string LargeFitRequest(int tracks, int samples, std::uint64_t seed) {
 }
 
 TEST(FastJsonSizes, LargeRequestsParseAsInProtobuf) {
-  // Over the size up to which a thread reuses its parser, then small again on the same thread.
-  const std::string large = LargeFitRequest(4, 5000, 3);
-  ASSERT_GT(large.size(), std::size_t{1} << 20);
+  // Over the size up to which a thread reuses its parser (16 MiB), then under it, then small again
+  // on the same thread.
+  const std::string large = LargeFitRequest(4, 36000, 3);
+  ASSERT_GT(large.size(), std::size_t{16} << 20);
   EXPECT_TRUE(Agree(kFit, large));
+  const std::string medium = LargeFitRequest(4, 5000, 3);
+  ASSERT_GT(medium.size(), std::size_t{1} << 20);
+  EXPECT_TRUE(Agree(kFit, medium));
   EXPECT_TRUE(Agree(kFit, LargeFitRequest(2, 10, 4)));
-  EXPECT_TRUE(Agree(kFit, large.substr(0, large.size() - 1)));  // truncated
+  EXPECT_TRUE(Agree(kFit, medium.substr(0, medium.size() - 1)));  // truncated
+}
+
+// A body read into a string with room for the padding is parsed where it is: what lies in the
+// capacity past its size (here the rest of another document) is not read as text.
+TEST(FastJsonSizes, InPlaceParseReadsOnlyTheText) {
+  const std::string json = LargeFitRequest(2, 300, 5);
+  const std::string trailing = R"(, "unknownField": 1} garbage)";
+  for (const bool padded : {true, false}) {
+    std::string body;
+    if (padded) {
+      body.reserve(json.size() + trailing.size() + kJsonPadding_bytes);
+      body.append(json).append(trailing);
+      body.resize(json.size());
+    } else {
+      body = json;
+      body.shrink_to_fit();
+    }
+    ASSERT_EQ(padded, body.capacity() - body.size() >= kJsonPadding_bytes);
+    v1::FitRequest in_place, copied;
+    ASSERT_FALSE(ParseJsonInPlace(body, &in_place).has_value()) << padded;
+    ASSERT_FALSE(ParseJson(json, &copied).has_value());
+    EXPECT_EQ(in_place.SerializeAsString(), copied.SerializeAsString()) << padded;
+    // A malformed body gets the same error either way.
+    std::string bad = json.substr(0, json.size() - 1);
+    bad.reserve(bad.size() + kJsonPadding_bytes);
+    const auto error = ParseJsonInPlace(bad, &in_place);
+    ASSERT_TRUE(error.has_value());
+    EXPECT_EQ(error->message, ParseJson(bad, &copied)->message);
+  }
 }
 
 TEST(FastJsonSizes, ThreadsParseIndependently) {
