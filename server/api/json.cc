@@ -398,11 +398,7 @@ class Parser {
     if (token.size() > 19 && SignificantDigits(token) > 19) {
       *out = StrtodC(std::string(token).c_str(), nullptr);
     }
-    return KeepIntegerZeroPositive(token, out);
-  }
-
-  // protobuf's tokenizer reads "-0" as the integer 0, so +0.0; "-0.0" stays negative.
-  static bool KeepIntegerZeroPositive(std::string_view token, double* out) {
+    // protobuf's tokenizer reads "-0" as the integer 0, so +0.0; "-0.0" stays negative.
     if (*out == 0 && std::signbit(*out) && token.find_first_of(".eE") == std::string_view::npos) {
       *out = 0.0;
     }
