@@ -420,10 +420,8 @@ StatusOr<FitSummary> FitTracks(const Orientation& nominal, std::span<const Track
     const Track& t = tracks[i];
     AlignmentReduction& track_reduction = per_track[i];
     if (!ReduceTrack(t, w_nominal, &track_reduction)) {
-      for (std::size_t k = 0;; ++k) {
-        if (!IsValidBiconic(RadarAt(t, k)) || !ReferenceAt(t, k).allFinite()) {
-          return CheckSample(t, i, k);
-        }
+      for (std::size_t k = 0;; ++k) {  // a sample failed: the first one is named
+        if (Status s = CheckSample(t, i, k); !s.ok()) return s;
       }
     }
     out.tracks[i].target_id = std::string(t.target_id);

@@ -218,10 +218,15 @@ MaybeError CheckSine(const std::string& path, double value) {
 
 // Every check of CheckTrackValues on sample k, without building a field path (a few allocations a
 // column, ~0.6 us a sample: ten times the fit's own cost per sample).
-bool SampleValid(const v1::Track& track, int k) {
+// Time k finite and not before time k - 1.
+bool TimeValid(const v1::Track& track, int k) {
   const double t = track.time_s(k);
+  return std::isfinite(t) & (k == 0 || t >= track.time_s(k - 1));
+}
+
+bool SampleValid(const v1::Track& track, int k) {
   // u^2 + v^2 <= 1 implies |u|, |v| <= 1.
-  return std::isfinite(t) && (k == 0 || t >= track.time_s(k - 1)) &&
+  return TimeValid(track, k) &&
          core::IsValidBiconic({track.range_m(k), track.sin_phi_b(k), track.sin_phi_h(k)}) &&
          std::isfinite(track.ref_north_m(k)) && std::isfinite(track.ref_up_m(k)) &&
          std::isfinite(track.ref_east_m(k));
@@ -586,9 +591,8 @@ MaybeError CheckFitRequestValues(const v1::FitRequest& request) {
 // and none decreasing.
 bool TimesValid(const v1::FitRequest& request) {
   for (const v1::Track& track : request.tracks()) {
-    const auto& t = track.time_s();
     bool valid = true;
-    for (int k = 0; k < t.size(); ++k) valid &= std::isfinite(t[k]) & (k == 0 || t[k] >= t[k - 1]);
+    for (int k = 0; k < track.time_s_size(); ++k) valid &= TimeValid(track, k);
     if (!valid) return false;
   }
   return true;

@@ -1178,10 +1178,13 @@ std::optional<Error> ParsePadded(od::parser& parser, const simdjson::padded_stri
   return InvalidArgument(reader.ErrorMessage());
 }
 
-// Documents up to kReusedParserMax_bytes share one parser a thread.
-od::parser& ThreadParser() {
+// Documents up to kReusedParserMax_bytes share one parser a thread; `padded` has the padding in
+// its capacity.
+std::optional<Error> ParseWithThreadParser(const std::string& padded, Message* message) {
   thread_local od::parser parser;
-  return parser;
+  return ParsePadded(parser,
+                     simdjson::padded_string_view(padded.data(), padded.size(), padded.capacity()),
+                     message);
 }
 
 }  // namespace
@@ -1193,9 +1196,7 @@ std::optional<Error> ParseJsonInPlace(const std::string& json, Message* message)
     return ParseJson(json, message);
   }
   message->Clear();
-  return ParsePadded(ThreadParser(),
-                     simdjson::padded_string_view(json.data(), json.size(), json.capacity()),
-                     message);
+  return ParseWithThreadParser(json, message);
 }
 
 std::optional<Error> ParseJson(std::string_view json, Message* message) {
@@ -1204,9 +1205,7 @@ std::optional<Error> ParseJson(std::string_view json, Message* message) {
     thread_local std::string buffer;
     buffer.reserve(json.size() + simdjson::SIMDJSON_PADDING);
     buffer.assign(json);
-    return ParsePadded(
-        ThreadParser(),
-        simdjson::padded_string_view(buffer.data(), buffer.size(), buffer.capacity()), message);
+    return ParseWithThreadParser(buffer, message);
   }
   od::parser parser;
   const simdjson::padded_string padded(json.data(), json.size());
