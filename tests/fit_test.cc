@@ -208,6 +208,42 @@ TEST(Fit, RmsAfterFromMomentsMatchesTheSampleSum) {
   }
 }
 
+// ObjectiveAbout takes the moments down to J2 = 1e-6 M. Tracks whose errors the bias dominates, as
+// filtered ones' do, sit between 1e-6 and 1e-3 M: there the RMS after must still be the sample
+// sum's to 1e-8.
+TEST(Fit, RmsAfterFromMomentsHoldsWhereTheBiasDominates) {
+  const testing::FitCase c = testing::LoadFitCase("fit_noiseless.json");
+  const Mat3 w_nominal = SiteToAntenna(c.nominal).transpose();
+  Rng rng(5);
+  int in_band = 0;
+  for (const double sigma_m : {1.0, 0.1, 0.01}) {
+    std::vector<FitTrack> tracks = c.tracks;
+    for (FitTrack& t : tracks) {
+      for (Vec3& b : t.reference_m) b += sigma_m * Vec3(rng.Normal(), rng.Normal(), rng.Normal());
+    }
+    const StatusOr<FitSummary> moments = FitAlignment(c.nominal, tracks, {}, false);
+    const StatusOr<FitSummary> samples = FitAlignment(c.nominal, tracks, {}, true);
+    ASSERT_TRUE(moments.ok() && samples.ok());
+    const Mat3 w_hat = SiteToAntenna(moments->corrected).transpose();
+    const Mat3 d = w_hat - w_nominal;
+    for (std::size_t i = 0; i < tracks.size(); ++i) {
+      AlignmentReduction r;
+      for (std::size_t k = 0; k < tracks[i].radar.size(); ++k) {
+        r.Add(BiconicToAntenna(tracks[i].radar[k]), tracks[i].reference_m[k], w_nominal);
+      }
+      const double q = ((d * r.scatter).cwiseProduct(d)).sum();
+      const double share = r.About(w_nominal, w_hat).objective_m2 /
+                           std::pow(std::sqrt(r.objective_m2) + std::sqrt(q), 2);
+      in_band += share > 1e-6 && share < 1e-3;
+      EXPECT_NEAR(moments->tracks[i].rms_after_m, samples->tracks[i].rms_after_m,
+                  1e-8 * samples->tracks[i].rms_after_m)
+          << "sigma " << sigma_m << " m, track " << i << ", J2 / M = " << share;
+    }
+    EXPECT_NEAR(moments->rms_after_m, samples->rms_after_m, 1e-8 * samples->rms_after_m);
+  }
+  EXPECT_GT(in_band, 0) << "no track between 1e-6 and 1e-3 M: the test does not reach the band";
+}
+
 TEST(Fit, NelderMeadAgreesWithClosedFormOnRandomGeometries) {
   Rng rng(21);
   for (int trial = 0; trial < 20; ++trial) {

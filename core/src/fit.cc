@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <nlopt.hpp>
 #include <numbers>
 #include <optional>
@@ -27,31 +28,92 @@ void AlignmentReduction::Add(const Vec3& antenna_m, const Vec3& reference_m,
 
 namespace {
 
-// Adds S, E and J of samples 0 .. n-1 to `out`; `sample(k, a, b)` sets the antenna and reference
-// vectors of sample k and says whether it is valid, and the result is whether all were (without a
-// branch, so that the loop stays tight; with an invalid sample the sums are void). The sums stay in
-// local registers: members would be stored and reloaded every sample, since the inputs might alias
-// them.
-template <class Sample>
-bool Accumulate(std::size_t n, const Mat3& reference_rotation, Sample sample,
-                AlignmentReduction* out) {
-  const Mat3 w = reference_rotation;
-  Mat3 s = Mat3::Zero(), e_sum = Mat3::Zero();
-  double j = 0.0;
-  bool valid = true;
-  for (std::size_t k = 0; k < n; ++k) {
-    Vec3 a, b;
-    valid &= sample(k, a, b);
-    const Vec3 e = w * a - b;
-    s.noalias() += a * a.transpose();
-    e_sum.noalias() += e * a.transpose();
-    j += e.squaredNorm();
+// The one-pass sums run two samples a step, one per lane of a GCC vector (an SSE2 register on
+// baseline x86-64; four lanes there would be split and spilled), with the lanes added in a fixed
+// order at the end: the same operations in the same order whatever the layout the samples come in,
+// so both layouts give the same bits.
+constexpr std::size_t kLanes = 2;
+using Lane = double __attribute__((vector_size(kLanes * sizeof(double))));
+using LaneMask = std::int64_t __attribute__((vector_size(kLanes * sizeof(double))));
+
+// Samples k .. k + count - 1 (count <= kLanes) in lanes: antenna a, reference b, and which are
+// valid. Lanes past count hold zeros, which add nothing, and are valid.
+struct SampleLanes {
+  Lane a[3] = {}, b[3] = {};
+  LaneMask valid = {};
+};
+
+// a = R p(u, v) per lane, as BiconicToAntenna does it; valid as IsValidBiconic and a finite b.
+[[gnu::always_inline]] inline void BiconicLanes(const Lane& range, const Lane& u, const Lane& v,
+                                                std::size_t count, SampleLanes* out) {
+  Lane c2 = 1.0 - u * u - v * v;
+  c2 = c2 > Lane{} ? c2 : Lane{};
+  Lane x;
+  for (std::size_t l = 0; l < kLanes; ++l) x[l] = std::sqrt(c2[l]);
+  out->a[0] = range * x;
+  out->a[1] = range * u;
+  out->a[2] = range * v;
+  LaneMask padding;
+  for (std::size_t l = 0; l < kLanes; ++l) padding[l] = l < count ? 0 : -1;
+  // x - x is 0 for a finite x and NaN for the others.
+  const Lane zero = {};
+  out->valid =
+      padding | ((range - range == zero) & (u - u == zero) & (v - v == zero) & (range > zero) &
+                 (u * u + v * v <= 1.0) & (out->b[0] - out->b[0] == zero) &
+                 (out->b[1] - out->b[1] == zero) & (out->b[2] - out->b[2] == zero));
+}
+
+// Adds S, E and J of samples 0 .. n-1 to `out`; `load(k, count, lanes)` fills the lanes with
+// samples k .. k + count - 1. The result is whether all were valid (without a branch, so that the
+// loop stays tight; with an invalid sample the sums are void).
+template <class Load>
+bool Accumulate(std::size_t n, const Mat3& reference_rotation, Load load, AlignmentReduction* out) {
+  double w[3][3];
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) w[i][j] = reference_rotation(i, j);
+  }
+  Lane s_sum[6] = {}, j_sum = {}, e_sum[3][3] = {};
+  LaneMask valid = ~LaneMask{};
+  for (std::size_t k = 0; k < n; k += kLanes) {
+    SampleLanes x;
+    load(k, std::min(kLanes, n - k), &x);
+    valid &= x.valid;
+    const Lane* a = x.a;
+    s_sum[0] += a[0] * a[0];
+    s_sum[1] += a[0] * a[1];
+    s_sum[2] += a[0] * a[2];
+    s_sum[3] += a[1] * a[1];
+    s_sum[4] += a[1] * a[2];
+    s_sum[5] += a[2] * a[2];
+    Lane e[3];
+    for (int i = 0; i < 3; ++i) e[i] = w[i][0] * a[0] + w[i][1] * a[1] + w[i][2] * a[2] - x.b[i];
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) e_sum[i][j] += e[i] * a[j];
+    }
+    j_sum += e[0] * e[0] + e[1] * e[1] + e[2] * e[2];
+  }
+  const auto total = [](const Lane& v) {
+    double sum = v[0];
+    for (std::size_t l = 1; l < kLanes; ++l) sum += v[l];
+    return sum;
+  };
+  Mat3 s;
+  s << total(s_sum[0]), total(s_sum[1]), total(s_sum[2]), 0.0, total(s_sum[3]), total(s_sum[4]),
+      0.0, 0.0, total(s_sum[5]);
+  s(1, 0) = s(0, 1);
+  s(2, 0) = s(0, 2);
+  s(2, 1) = s(1, 2);
+  Mat3 e_total;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) e_total(i, j) = total(e_sum[i][j]);
   }
   out->scatter += s;
-  out->cross_error += e_sum;
-  out->objective_m2 += j;
+  out->cross_error += e_total;
+  out->objective_m2 += total(j_sum);
   out->samples += static_cast<std::int64_t>(n);
-  return valid;
+  bool all_valid = true;
+  for (std::size_t l = 0; l < kLanes; ++l) all_valid &= valid[l] != 0;
+  return all_valid;
 }
 
 }  // namespace
@@ -60,10 +122,14 @@ void AlignmentReduction::Add(std::span<const Vec3> antenna_m, std::span<const Ve
                              const Mat3& reference_rotation) {
   Accumulate(
       antenna_m.size(), reference_rotation,
-      [&](std::size_t k, Vec3& a, Vec3& b) {
-        a = antenna_m[k];
-        b = reference_m[k];
-        return true;
+      [&](std::size_t k, std::size_t count, SampleLanes* x) {
+        for (std::size_t l = 0; l < count; ++l) {
+          for (int i = 0; i < 3; ++i) {
+            x->a[i][l] = antenna_m[k + l][i];
+            x->b[i][l] = reference_m[k + l][i];
+          }
+        }
+        x->valid = ~LaneMask{};  // not checked here
       },
       this);
 }
@@ -377,30 +443,62 @@ double Rms(double sum_squares, std::int64_t n) {
 
 // S, E and J of a track about w, in one pass that also checks every sample; false if one is outside
 // the domain.
-template <class Track>
-bool ReduceTrack(const Track& t, const Mat3& reference_rotation, AlignmentReduction* out) {
+bool ReduceTrack(const FitTrack& t, const Mat3& reference_rotation, AlignmentReduction* out) {
   return Accumulate(
       Samples(t), reference_rotation,
-      [&t](std::size_t k, Vec3& a, Vec3& b) {
-        const Biconic radar = RadarAt(t, k);
-        b = ReferenceAt(t, k);
-        a = BiconicToAntenna(radar);
-        return IsValidBiconic(radar) & b.allFinite();
+      [&t](std::size_t k, std::size_t count, SampleLanes* x) {
+        Lane range = {}, u = {}, v = {};
+        for (std::size_t l = 0; l < count; ++l) {
+          const Biconic& radar = t.radar[k + l];
+          range[l] = radar.range_m;
+          u[l] = radar.sin_phi_b;
+          v[l] = radar.sin_phi_h;
+          for (int i = 0; i < 3; ++i) x->b[i][l] = t.reference_m[k + l][i];
+        }
+        BiconicLanes(range, u, v, count, x);
+      },
+      out);
+}
+
+bool ReduceTrack(const FitTrackColumns& t, const Mat3& reference_rotation,
+                 AlignmentReduction* out) {
+  // A whole step is one unaligned load per column.
+  const auto column = [](std::span<const double> c, std::size_t k, std::size_t count, Lane* x) {
+    if (count == kLanes) {
+      std::memcpy(x, c.data() + k, sizeof(Lane));
+    } else {
+      std::memcpy(x, c.data() + k, count * sizeof(double));
+    }
+  };
+  return Accumulate(
+      Samples(t), reference_rotation,
+      [&](std::size_t k, std::size_t count, SampleLanes* x) {
+        Lane range = {}, u = {}, v = {};
+        column(t.range_m, k, count, &range);
+        column(t.sin_phi_b, k, count, &u);
+        column(t.sin_phi_h, k, count, &v);
+        column(t.ref_north_m, k, count, &x->b[0]);
+        column(t.ref_up_m, k, count, &x->b[1]);
+        column(t.ref_east_m, k, count, &x->b[2]);
+        BiconicLanes(range, u, v, count, x);
       },
       out);
 }
 
 // J about `to` from the moments about `from` (AlignmentReduction::About), without a pass over the
 // samples, when that is accurate: with Q = tr(D^T D S) its terms are bounded by M = (sqrt(J) +
-// sqrt(Q))^2, the rounding error is a few ulp of M, and J2 >= 1e-3 M loses at most three of the
-// sixteen digits. A nearly exact fit (noiseless data) cancels more, and gets std::nullopt.
+// sqrt(Q))^2 and its rounding error is some tens of ulp of M, so J2 >= kMinShare M keeps J2 to
+// about 1e-9 (ten of the sixteen digits; an RMS is read to four). The load benchmark's filtered
+// tracks, whose errors the bias dominates, have J2 = 5e-4 to 1e-3 M; a nearly exact fit (noiseless
+// data) cancels far more, and gets std::nullopt.
 std::optional<double> ObjectiveAbout(const AlignmentReduction& about_from, const Mat3& from,
                                      const Mat3& to) {
+  constexpr double kMinShare = 1e-6;
   const Mat3 d = to - from;
   const double q = ((d * about_from.scatter).cwiseProduct(d)).sum();
   const double bound = std::pow(std::sqrt(about_from.objective_m2) + std::sqrt(q), 2);
   const double j2 = about_from.About(from, to).objective_m2;
-  if (!(j2 >= 1e-3 * bound)) return std::nullopt;
+  if (!(j2 >= kMinShare * bound)) return std::nullopt;
   return j2;
 }
 
