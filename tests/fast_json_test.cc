@@ -1130,31 +1130,55 @@ TEST(FastJsonNumbers, EveryTokenShapeRoundsAsStrtod) {
         "0.1000000000000000055511151231257827", "1e-400", "123456789012345678e-5"}) {
     tokens.emplace_back(edge);
   }
-  std::string json = R"({"tracks": [{"rangeM": [)";
+  // Three layouts: all in one array (whose exotic tokens send it element by element through
+  // simdjson), one token an array (the plain ones read straight from the text), and the plain ones
+  // in one array with every kind of space (the same, past the spaces).
+  const auto is_plain = [](const std::string& t) {
+    return t.find_first_of("eE") == std::string::npos && t.size() <= 20;
+  };
+  std::string one_array = R"({"tracks": [{"rangeM": [)", one_each = R"({"tracks": [)",
+              spaced = R"({"tracks": [{"rangeM": [)";
+  std::vector<std::string> plain;
   for (std::size_t i = 0; i < tokens.size(); ++i) {
-    if (i) json += ", ";
-    json += tokens[i];
-  }
-  json += "]}]}";
-
-  const auto parsed = ParseJsonAs<v1::FitRequest>(json);
-  ASSERT_TRUE(parsed.ok()) << parsed.error().message;
-  const auto& column = parsed->tracks(0).range_m();
-  ASSERT_EQ(column.size(), static_cast<int>(tokens.size()));
-  int mismatches = 0;
-  for (std::size_t i = 0; i < tokens.size(); ++i) {
-    double expected = std::strtod(tokens[i].c_str(), nullptr);
-    // protobuf reads an integer token "-0" as the integer zero.
-    if (expected == 0 && tokens[i].find_first_of(".eE") == std::string::npos) expected = 0.0;
-    const double got = column[static_cast<int>(i)];
-    if (std::memcmp(&got, &expected, sizeof got) != 0 && ++mismatches <= 5) {
-      ADD_FAILURE() << tokens[i] << ": " << got << " (expected " << expected << ")";
+    one_array.append(i ? ", " : "").append(tokens[i]);
+    one_each.append(i ? "," : "").append(R"({"rangeM":[)").append(tokens[i]).append("]}");
+    if (is_plain(tokens[i])) {
+      static constexpr const char* kSpaces[] = {"", " ", "\n", "\t ", "\r\n  "};
+      spaced.append(plain.empty() ? "" : ",").append(kSpaces[plain.size() % 5]);
+      spaced.append(tokens[i]).append(kSpaces[(plain.size() + 2) % 5]);
+      plain.push_back(tokens[i]);
     }
   }
-  EXPECT_EQ(mismatches, 0);
-  const Outcome reference = Protobuf(kFit, json);
-  ASSERT_TRUE(reference.ok) << reference.error;
-  EXPECT_EQ(parsed->SerializeAsString(), reference.message->SerializeAsString());
+  one_array += "]}]}";
+  one_each += "]}";
+  spaced += "]}]}";
+  ASSERT_GT(plain.size(), tokens.size() / 2);
+
+  const auto expect_strtod = [](const std::string& token, double got) {
+    double expected = std::strtod(token.c_str(), nullptr);
+    // protobuf reads an integer token "-0" as the integer zero.
+    if (expected == 0 && token.find_first_of(".eE") == std::string::npos) expected = 0.0;
+    if (std::memcmp(&got, &expected, sizeof got) == 0) return true;
+    ADD_FAILURE() << token << ": " << got << " (expected " << expected << ")";
+    return false;
+  };
+  for (const std::string* json : {&one_array, &one_each, &spaced}) {
+    const auto parsed = ParseJsonAs<v1::FitRequest>(*json);
+    ASSERT_TRUE(parsed.ok()) << parsed.error().message;
+    std::vector<double> got;
+    for (const v1::Track& t : parsed->tracks())
+      got.insert(got.end(), t.range_m().begin(), t.range_m().end());
+    const std::vector<std::string>& expected = json == &spaced ? plain : tokens;
+    ASSERT_EQ(got.size(), expected.size());
+    int mismatches = 0;
+    for (std::size_t i = 0; i < expected.size() && mismatches < 5; ++i) {
+      mismatches += !expect_strtod(expected[i], got[i]);
+    }
+    EXPECT_EQ(mismatches, 0);
+    const Outcome reference = Protobuf(kFit, *json);
+    ASSERT_TRUE(reference.ok) << reference.error;
+    EXPECT_EQ(parsed->SerializeAsString(), reference.message->SerializeAsString());
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -36,6 +36,7 @@ using google::protobuf::EnumDescriptor;
 using google::protobuf::FieldDescriptor;
 using google::protobuf::Message;
 using google::protobuf::Reflection;
+using google::protobuf::RepeatedField;
 
 // protobuf 3.21 refuses a document with more than 100 nested objects (json_stream_parser.cc,
 // kDefaultMaxRecursionDepth); the root object is depth 1 and arrays do not count.
@@ -406,6 +407,7 @@ class Parser {
   }
 
   static bool IsDigit(char c) { return c >= '0' && c <= '9'; }
+  static bool IsSpace(char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t'; }
 
   // Eight ASCII digits at p, by SWAR: each byte 0x30..0x39.
   static bool EightDigits(const char* p) {
@@ -434,15 +436,20 @@ class Parser {
     return p;
   }
 
-  // RFC 8259's number, -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?, of at most 19 significant
-  // digits and a decimal exponent simdjson's tables cover, rounded as simdjson rounds it after its
-  // digit-by-digit loop (Clinger's fast path, else Eisel-Lemire). False for anything else.
+  // A plain token, all of it (see ReadPlainNumber).
   static bool PlainDouble(std::string_view token, double* out) {
-    const char* p = token.data();
-    const char* const end = p + token.size();
+    return ReadPlainNumber(token.data(), token.data() + token.size(), out) ==
+           token.data() + token.size();
+  }
+
+  // RFC 8259's number, -?(0|[1-9][0-9]*)(\.[0-9]+)?([eE][+-]?[0-9]+)?, at p: of at most 19
+  // significant digits and a decimal exponent simdjson's tables cover, rounded as simdjson rounds
+  // it after its digit-by-digit loop (Clinger's fast path, else Eisel-Lemire). Returns where the
+  // number ends, or nullptr for anything else.
+  static const char* ReadPlainNumber(const char* p, const char* const end, double* out) {
     const bool negative = p != end && *p == '-';
     p += negative;
-    if (p == end) return false;
+    if (p == end) return nullptr;
     std::uint64_t mantissa = 0;
     std::int64_t digits = 0, exponent = 0;
     bool integer = true;
@@ -453,7 +460,7 @@ class Parser {
       p = ReadDigits(p, end, &mantissa);
       digits = p - start;
     } else {
-      return false;
+      return nullptr;
     }
     if (p != end && *p == '.') {
       integer = false;
@@ -463,7 +470,7 @@ class Parser {
       }
       const char* significant = p;
       p = ReadDigits(p, end, &mantissa);
-      if (p == fraction) return false;
+      if (p == fraction) return nullptr;
       digits += p - significant;
       exponent = -(p - fraction);
     }
@@ -475,19 +482,50 @@ class Parser {
       const char* start = p;
       std::int64_t e = 0;
       while (p != end && IsDigit(*p) && p - start < 4) e = e * 10 + (*p++ - '0');
-      if (p == start || p != end) return false;  // no digits, or more than 4
+      if (p == start || (p != end && IsDigit(*p))) return nullptr;  // no digits, or more than 4
       exponent += exponent_negative ? -e : e;
     }
-    if (p != end || digits > 19) return false;
+    if (digits > 19) return nullptr;
     if (mantissa == 0) {
       *out = negative && !integer ? -0.0 : 0.0;
-      return true;
+      return p;
     }
     if (exponent < simdjson::internal::smallest_power ||
         exponent > simdjson::internal::largest_power) {
-      return false;
+      return nullptr;
     }
-    return simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out);
+    if (!simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out)) {
+      return nullptr;
+    }
+    return p;
+  }
+
+  // A column of plain numbers read straight from the text at '[', to its ']': the values that
+  // FastDouble gives each element, without simdjson's walk per element. False, with the column as
+  // it was, at anything else (another token, a number PlainDouble does not take): the caller then
+  // reads the array element by element, which names the element and the reason.
+  static bool ScanDoubles(const char* p, const char* end, RepeatedField<double>* column) {
+    const int size_before = column->size();
+    const auto skip_spaces = [&] {
+      while (p != end && IsSpace(*p)) ++p;
+    };
+    ++p;  // '['
+    skip_spaces();
+    if (p != end && *p == ']') return true;
+    for (;;) {
+      double v;
+      p = ReadPlainNumber(p, end, &v);
+      if (p == nullptr) break;
+      column->Add(v);
+      skip_spaces();
+      if (p == end) break;
+      if (*p == ']') return true;
+      if (*p != ',') break;
+      ++p;
+      skip_spaces();
+    }
+    column->Truncate(size_before);
+    return false;
   }
 
   static int SignificantDigits(std::string_view token) {
@@ -915,10 +953,20 @@ class Parser {
       return true;
     }
     if (type != od::json_type::array) return FailType(value, "an array");
+    const char* const array_text = value.raw_json_token().data();  // at its '['
     od::array array;
     if (auto e = value.get_array().get(array)) return FailJson(e);
     if (field->cpp_type() == FieldDescriptor::CPPTYPE_DOUBLE) {
-      return ParseDoubles(array, message, field);
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
+      auto& column = *message->GetReflection()->MutableRepeatedField<double>(message, field);
+#pragma GCC diagnostic pop
+      if (ScanDoubles(array_text, input_.data() + input_.size(), &column)) {
+        std::string_view skipped;  // simdjson's iterator moves past the array
+        if (auto e = array.raw_json().get(skipped)) return FailJson(e);
+        return true;
+      }
+      return ParseDoubles(array, column);
     }
     std::size_t index = 0;
     for (auto element : array) {
@@ -930,12 +978,8 @@ class Parser {
     return true;
   }
 
-  // The hot path of a request: columns of samples.
-  bool ParseDoubles(od::array& array, Message* message, const FieldDescriptor* field) {
-#pragma GCC diagnostic push
-#pragma GCC diagnostic ignored "-Wdeprecated-declarations"
-    auto& column = *message->GetReflection()->MutableRepeatedField<double>(message, field);
-#pragma GCC diagnostic pop
+  // A column element by element, after ScanDoubles declined it: this names the element that fails.
+  bool ParseDoubles(od::array& array, RepeatedField<double>& column) {
     std::size_t index = 0;
     for (auto element : array) {
       od::value item;
