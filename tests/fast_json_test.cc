@@ -1082,6 +1082,24 @@ TEST(FastJsonNumbers, NegativeZeroAsProtobufReadsIt) {
   EXPECT_EQ(parsed->SerializeAsString(), reference.message->SerializeAsString());
 }
 
+// Tokens that are not JSON numbers (protobuf takes "01.5" and "1."; README: JSON), after a good
+// one in a column with and without spaces: refused, and the error names the element, whichever
+// reader met them first.
+TEST(FastJsonNumbers, MalformedColumnTokensNameTheElement) {
+  for (const char* token :
+       {"01.5", "1.", ".5", "1.2.3", "--1", "-", "+1", "1-", "0x1", "1e", "00", "-01", "1.5."}) {
+    for (const char* format :
+         {R"({"tracks": [{"rangeM": [2.5,%s]}]})", R"({"tracks": [{"rangeM": [ 2.5 , %s ]}]})"}) {
+      char json[128];
+      std::snprintf(json, sizeof json, format, token);
+      const auto parsed = ParseJsonAs<v1::FitRequest>(json);
+      ASSERT_FALSE(parsed.ok()) << json;
+      EXPECT_NE(parsed.error().message.find("tracks[0].range_m[1]"), std::string::npos)
+          << json << ": " << parsed.error().message;
+    }
+  }
+}
+
 // Number tokens of every shape the hot path reads itself (up to 19 significant digits, 8 at a
 // time) and of those it leaves to simdjson and strtod: each column value bit for bit as C strtod
 // rounds it, and the message equal to protobuf's.
@@ -1127,7 +1145,11 @@ TEST(FastJsonNumbers, EveryTokenShapeRoundsAsStrtod) {
        {"0", "-0", "0.0", "-0.0", "0e0", "-0e-5", "4.9406564584124654e-324",
         "2.2250738585072011e-308", "2.2250738585072014e-308", "1.7976931348623157e308",
         "9007199254740993", "9999999999999999999", "18446744073709551615",
-        "0.1000000000000000055511151231257827", "1e-400", "123456789012345678e-5"}) {
+        "0.1000000000000000055511151231257827", "1e-400", "123456789012345678e-5",
+        // the edges of the SSE2 reader: 19 and 20 digits, the dot anywhere, zeros
+        "1234567890.123456789", "0.123456789012345678", "-9999999999999999999",
+        "12345678901234567890", "1234567890.1234567890", "12345678901234567.8",
+        "1.234567890123456789", "-0.000000000000000001", "0.00", "-0.00", "5", "-5", "0.5"}) {
     tokens.emplace_back(edge);
   }
   // Three layouts: all in one array (whose exotic tokens send it element by element through

@@ -9,7 +9,12 @@
 #include <locale.h>
 #include <simdjson.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
+#include <bit>
 #include <charconv>
 #include <clocale>
 #include <cmath>
@@ -500,6 +505,83 @@ class Parser {
     return p;
   }
 
+#if defined(__SSE2__)
+  // The common token of a column, -?(0|[1-9][0-9]*)(\.[0-9]+)? of at most 19 digits and right
+  // before its ',' or ']', by SSE2 (x86-64's baseline) without a loop or a branch per digit: the
+  // digits are gathered (each byte from the dot on taken from one further), left-aligned to 19
+  // and multiplied out in pairs, quads and octets; the decimal exponent takes the alignment's
+  // zeros, and simdjson's compute_float_64 rounds as for PlainDouble. Returns the separator's
+  // position, or nullptr for any other token (not an error: ReadPlainNumber reads those). Reads 33
+  // bytes from p, within the parser's padding.
+  static const char* ReadShortNumber(const char* p, const char* end, double* out) {
+    const auto load = [](const char* at) {
+      return _mm_loadu_si128(reinterpret_cast<const __m128i*>(at));
+    };
+    const auto digit_bytes = [](__m128i v) {  // 0xFF where v holds '0'..'9'
+      const __m128i d = _mm_sub_epi8(v, _mm_set1_epi8('0'));
+      return _mm_cmpeq_epi8(_mm_min_epu8(d, _mm_set1_epi8(9)), d);
+    };
+    const auto bits = [](__m128i low, __m128i high) {
+      return static_cast<std::uint64_t>(static_cast<unsigned>(_mm_movemask_epi8(low))) |
+             static_cast<std::uint64_t>(static_cast<unsigned>(_mm_movemask_epi8(high))) << 16;
+    };
+    const bool negative = *p == '-';
+    const char* const q = p + negative;
+    const __m128i a0 = load(q), a1 = load(q + 16);
+    const std::uint64_t digits = bits(digit_bytes(a0), digit_bytes(a1));
+    const std::uint64_t dots =
+        bits(_mm_cmpeq_epi8(a0, _mm_set1_epi8('.')), _mm_cmpeq_epi8(a1, _mm_set1_epi8('.')));
+    const int length = std::countr_one(digits | dots);  // digits and dots from q
+    const int int_len = std::countr_one(digits);
+    const char* const stop = q + length;
+    const int frac_len = length > int_len ? length - int_len - 1 : 0;
+    const int n = int_len + frac_len;
+    const std::uint64_t token_dots = dots & ((std::uint64_t{1} << length) - 1);
+    if (stop >= end || (*stop != ',' && *stop != ']') || int_len == 0 || n > 19 ||
+        (token_dots != 0 && frac_len == 0) || (token_dots & (token_dots - 1)) != 0 ||
+        (int_len > 1 && *q == '0')) {
+      return nullptr;
+    }
+    // Byte i of the digits: q[i] before the dot, q[i + 1] from it on; zero past the last.
+    const __m128i index0 = _mm_setr_epi8(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15);
+    const __m128i index1 = _mm_add_epi8(index0, _mm_set1_epi8(16));
+    const auto gather = [&](__m128i index, __m128i here, __m128i next) {
+      const __m128i before_dot = _mm_cmplt_epi8(index, _mm_set1_epi8(static_cast<char>(int_len)));
+      const __m128i text =
+          _mm_or_si128(_mm_and_si128(before_dot, here), _mm_andnot_si128(before_dot, next));
+      const __m128i used = _mm_cmplt_epi8(index, _mm_set1_epi8(static_cast<char>(n)));
+      return _mm_and_si128(used, _mm_sub_epi8(text, _mm_set1_epi8('0')));
+    };
+    const __m128i d0 = gather(index0, a0, load(q + 1));
+    const __m128i d1 = gather(index1, a1, load(q + 17));
+    // Digits 0..15: pairs, quads, octets (pmaddwd on 16-bit lanes), then the two octets.
+    const __m128i zero = _mm_setzero_si128();
+    const __m128i pairs =
+        _mm_packs_epi32(_mm_madd_epi16(_mm_unpacklo_epi8(d0, zero), _mm_set1_epi32(0x0001000A)),
+                        _mm_madd_epi16(_mm_unpackhi_epi8(d0, zero), _mm_set1_epi32(0x0001000A)));
+    const __m128i quads = _mm_madd_epi16(pairs, _mm_set1_epi32(0x00010064));
+    const __m128i octets =
+        _mm_madd_epi16(_mm_packs_epi32(quads, quads), _mm_set1_epi32(0x00012710));
+    const std::uint64_t first16 =
+        static_cast<std::uint64_t>(_mm_cvtsi128_si32(octets)) * 100000000 +
+        static_cast<std::uint32_t>(_mm_cvtsi128_si32(_mm_srli_si128(octets, 4)));
+    const std::uint32_t last3 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(d1));
+    const std::uint64_t mantissa =
+        first16 * 1000 + (last3 & 0xFF) * 100 + (last3 >> 8 & 0xFF) * 10 + (last3 >> 16 & 0xFF);
+    if (mantissa == 0) {
+      *out = negative && length > int_len ? -0.0 : 0.0;  // "-0" is protobuf's integer zero
+      return stop;
+    }
+    const std::int64_t exponent = -frac_len - (19 - n);
+    if (!simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out)) {
+      return nullptr;
+    }
+    return stop;
+  }
+#else
+  static const char* ReadShortNumber(const char*, const char*, double*) { return nullptr; }
+#endif
+
   // A column of plain numbers read straight from the text at '[', to its ']': the values that
   // FastDouble gives each element, without simdjson's walk per element. False, with the column as
   // it was, at anything else (another token, a number PlainDouble does not take): the caller then
@@ -514,10 +596,14 @@ class Parser {
     if (p != end && *p == ']') return true;
     for (;;) {
       double v;
-      p = ReadPlainNumber(p, end, &v);
-      if (p == nullptr) break;
+      if (const char* stop = ReadShortNumber(p, end, &v)) {
+        p = stop;
+      } else {
+        p = ReadPlainNumber(p, end, &v);
+        if (p == nullptr) break;
+        skip_spaces();
+      }
       column->Add(v);
-      skip_spaces();
       if (p == end) break;
       if (*p == ']') return true;
       if (*p != ',') break;
