@@ -249,6 +249,55 @@ TEST(Handlers, BadInputIsInvalidArgumentNamingTheField) {
   EXPECT_NE(undecodable.error().message.find("radalign.v1.FitRequest"), std::string::npos);
 }
 
+// Each worker thread keeps its last request message for the next one's capacity: nothing else of
+// a call may reach the next one, after a bigger request, a refused one, an undecodable one or one
+// over the size that frees the message afterwards.
+TEST(Handlers, ACallLeavesNothingButCapacityToTheNext) {
+  const v1::FitRequest noisy = VectorRequest("fit_noisy_raw.json");
+  v1::FitRequest small = VectorRequest("fit_noiseless.json");
+  small.mutable_tracks()->DeleteSubrange(2, small.tracks_size() - 2);
+  v1::FitRequest with_options = noisy;
+  with_options.set_include_residuals(true);
+  with_options.mutable_options()->set_solver(v1::CLOSED_FORM);
+  v1::FitRequest bad = noisy;
+  bad.mutable_tracks(1)->set_range_m(3, -1.0);
+  v1::FitRequest large = noisy;  // over 16 MiB of columns
+  while (large.ByteSizeLong() < (std::size_t{17} << 20)) {
+    *large.add_tracks() = noisy.tracks(large.tracks_size() % noisy.tracks_size());
+  }
+  grpc::Slice garbage("\xff\xff\xff\xff", 4);
+  const grpc::ByteBuffer undecodable(&garbage, 1);
+
+  const auto expect_answer = [](const v1::FitRequest& request, const grpc::ByteBuffer& bytes) {
+    const auto direct = api::Fit(request);
+    ASSERT_TRUE(direct.ok()) << direct.error().message;
+    CallToken token;
+    CallReport report;
+    auto out = GrpcFit(bytes, token, {}, &report);
+    ASSERT_TRUE(out.ok()) << out.error().message;
+    EXPECT_EQ(FromBytes<v1::FitResponse>(*out).SerializeAsString(), direct->SerializeAsString());
+    auto json = api::PrintJson(request, api::JsonStyle::kCompact);
+    ASSERT_TRUE(json.ok());
+    auto from_json = JsonFit(*json, token, {}, &report);
+    ASSERT_TRUE(from_json.ok()) << from_json.error().message;
+    auto parsed = api::ParseJsonAs<v1::FitResponse>(*from_json);
+    ASSERT_TRUE(parsed.ok());
+    EXPECT_EQ(parsed->bias().beta_a_rad(), direct->bias().beta_a_rad());
+    EXPECT_EQ(parsed->tracks_size(), direct->tracks_size());
+  };
+  expect_answer(with_options, ToBytes(with_options));
+  expect_answer(small, ToBytes(small));
+  {
+    CallToken token;
+    CallReport report;
+    EXPECT_FALSE(GrpcFit(ToBytes(bad), token, {}, &report).ok());
+    EXPECT_FALSE(GrpcFit(undecodable, token, {}, &report).ok());
+  }
+  expect_answer(small, ToBytes(small));
+  expect_answer(large, ToBytes(large));
+  expect_answer(noisy, ToBytes(noisy));
+}
+
 TEST(Handlers, RequestOverALimitIsResourceExhausted) {
   const v1::FitRequest request = VectorRequest("fit_noiseless.json");
   ComputeOptions options;

@@ -35,6 +35,20 @@ api::Result<grpc::ByteBuffer> EncodeBinary(const google::protobuf::Message& mess
   return bytes;
 }
 
+// A request of up to this size leaves its message to the worker thread's next request of its
+// type: decoding then fills columns that already have their capacity, instead of growing each from
+// empty (for 100,000 samples, 5.6 MB copied about twice over and their pages touched anew). A
+// larger one's message is freed after the call, so a thread keeps at most about this much.
+constexpr std::size_t kReusedRequestMax_bytes = std::size_t{16} << 20;
+
+// The thread's message of this type; every decode clears it first, so nothing of one request
+// reaches the next but the capacity.
+template <class Request>
+Request& ThreadRequest() {
+  thread_local Request request;
+  return request;
+}
+
 // decode -> compute -> encode, each stage timed.
 template <class Request, class Out, class Bytes, class Decode, class Compute, class Encode>
 api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, Encode encode,
@@ -43,7 +57,14 @@ api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, En
   // for a large JSON body is most of its cost.
   if (token.CheckDeadline()) return Stopped(token);
   auto start = Clock::now();
-  Request request;
+  Request& request = ThreadRequest<Request>();
+  struct Release {
+    Request& request;
+    bool large;
+    ~Release() {
+      if (large) Request().Swap(&request);
+    }
+  } release{request, report->request_bytes > kReusedRequestMax_bytes};
   auto error = decode(input, &request);
   report->decode_s = SecondsSince(start);
   report->stages = 1;
