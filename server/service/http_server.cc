@@ -4,6 +4,7 @@
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
+#include <boost/asio/read.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -193,12 +194,22 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   }
 
   void ReadBody() {
-    buffer_.reserve(kBodyReadBytes);
-    // Room for the JSON parser's padding: it then reads the body where it is.
-    if (const auto length = ContentLength(*parser_)) {
-      parser_->get().body().reserve(*length + api::kJsonPadding_bytes);
-    }
     stream_.expires_after(options().read_timeout);
+    if (const auto length = ContentLength(*parser_); length && !parser_->chunked()) {
+      // Straight from the socket into the body, with room for the JSON parser's padding (it then
+      // reads the body where it is): beast's string_body would copy it over from the read buffer
+      // 64 KB at a time. The bytes read with the header come first.
+      std::string& body = parser_->get().body();
+      body.reserve(*length + api::kJsonPadding_bytes);
+      const std::size_t buffered = std::min<std::size_t>(buffer_.size(), *length);
+      body.assign(static_cast<const char*>(buffer_.data().data()), buffered);
+      buffer_.consume(buffered);
+      body.resize(*length);
+      return net::async_read(
+          stream_, net::buffer(body.data() + buffered, *length - buffered),
+          beast::bind_front_handler(&Session::OnBody, shared_from_this()));
+    }
+    buffer_.reserve(kBodyReadBytes);
     http::async_read(stream_, buffer_, *parser_,
                      beast::bind_front_handler(&Session::OnBody, shared_from_this()));
   }

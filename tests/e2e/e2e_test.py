@@ -198,7 +198,8 @@ class HttpReply:
         return json.loads(self.body)
 
 
-def curl(url, method="GET", body=None, content_type="application/json", timeout_s=CALL_TIMEOUT_S):
+def curl(url, method="GET", body=None, content_type="application/json", timeout_s=CALL_TIMEOUT_S,
+         headers=("Expect:",)):
     """One exchange with curl; raises when curl itself fails (no connection, timeout)."""
     with tempfile.TemporaryDirectory(prefix="radalign_e2e_curl_") as tmp:
         out = os.path.join(tmp, "body")
@@ -208,7 +209,9 @@ def curl(url, method="GET", body=None, content_type="application/json", timeout_
             data = os.path.join(tmp, "request")
             with open(data, "wb") as f:
                 f.write(body if isinstance(body, bytes) else body.encode())
-            cmd += ["--data-binary", f"@{data}", "-H", "Expect:"]
+            cmd += ["--data-binary", f"@{data}"]
+            for header in headers:
+                cmd += ["-H", header]
             if content_type is not None:
                 cmd += ["-H", f"content-type: {content_type}"]
         result = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout_s + 10,
@@ -515,6 +518,42 @@ class ErrorTest(ServerTestCase):
         self.assertIn("code", reply.json())
         reply = curl(self.server.http_url + "/metrics", "POST", "{}")
         self.assertEqual(reply.status, 405, reply.body)
+
+    def test_every_way_of_sending_a_body_gives_the_same_answer(self):
+        # A Content-Length body is read straight into the request; a chunked one goes through
+        # beast's parser; Expect: 100-continue gets its interim answer first; and two requests
+        # written at once must not lose the second's bytes, read together with the first's body.
+        request = json.dumps(load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"])
+        plain = self.http_post("/v1/alignment:fit", request)
+        self.assertEqual(plain.status, 200, plain.body)
+        for headers in (("Transfer-Encoding: chunked", "Expect:"), ("Expect: 100-continue",)):
+            with self.subTest(headers=headers):
+                reply = self.http_post("/v1/alignment:fit", request, headers=headers)
+                self.assertEqual(reply.status, 200, reply.body)
+                self.assertEqual(reply.json()["bias"], plain.json()["bias"])
+        host, port = urllib.parse.urlsplit(self.server.http_url).netloc.rsplit(":", 1)
+        one = (f"POST /v1/alignment:fit HTTP/1.1\r\nHost: {host}\r\n"
+               f"Content-Type: application/json\r\nContent-Length: {len(request)}\r\n\r\n"
+               f"{request}").encode()
+        answers, received = [], b""
+        with socket.create_connection((host, int(port)), timeout=CALL_TIMEOUT_S) as conn:
+            conn.sendall(one + one)
+            while len(answers) < 2:
+                head_end = received.find(b"\r\n\r\n")
+                length = re.search(rb"(?i)content-length: *(\d+)", received[:max(head_end, 0)])
+                if head_end >= 0 and length and len(received) >= head_end + 4 + int(length[1]):
+                    body_end = head_end + 4 + int(length[1])
+                    self.assertTrue(received.startswith(b"HTTP/1.1 200"), received[:300])
+                    answers.append(json.loads(received[head_end + 4:body_end]))
+                    received = received[body_end:]
+                    continue
+                chunk = conn.recv(1 << 16)
+                self.assertTrue(chunk, f"connection closed after {len(answers)} answers")
+                received += chunk
+        self.assertEqual([a["bias"] for a in answers], [plain.json()["bias"]] * 2)
+        reply = self.http_post("/v1/alignment:fit", b" " * ((64 << 20) + 1) + b"{}",
+                               headers=("Transfer-Encoding: chunked", "Expect:"))
+        self.assert_http_error(reply, 413, "RESOURCE_EXHAUSTED")
 
     def test_over_the_size_limit(self):
         # The default limit is 64 MiB on both transports (issue 3); one byte more of a body.
