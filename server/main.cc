@@ -4,9 +4,12 @@
 // (tests parse them). SIGTERM or SIGINT starts the graceful shutdown (Server::Shutdown) and the
 // process exits 0. Exit status 2: bad flags or environment; 1: cannot start.
 #include <malloc.h>
+#include <sched.h>
 #include <signal.h>
 
+#include <cerrno>
 #include <cstdlib>
+#include <cstring>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -23,6 +26,21 @@ namespace {
 void KeepFreedMemory() {
   mallopt(M_MMAP_THRESHOLD, 32 << 20);  // glibc's ceiling for a thread's arena
   mallopt(M_TRIM_THRESHOLD, 256 << 20);
+}
+
+// SCHED_BATCH: a woken thread of ours does not preempt the one running on its core, and waits for
+// its turn instead. Its share of the CPU is unchanged, but gRPC's receiving thread, which otherwise
+// woke for every 16 KB frame of a large request, now reads many at once: on a machine whose cores
+// are busy (BENCHMARKS.md "Service load", in its own session as a container is in its own cgroup)
+// 230 -> 11 context switches and 5.0 -> 3.4 ms of CPU per 100,000-sample gRPC Fit. On an idle core
+// a woken thread runs at once either way. Threads started later inherit the policy.
+void ApplyScheduling(bool batch) {
+  if (!batch) return;
+  const sched_param param{};
+  if (sched_setscheduler(0, SCHED_BATCH, &param) != 0) {
+    radalign::service::LogEvent("warning", std::string("SCHED_BATCH refused (") +
+                                               std::strerror(errno) + "); running as SCHED_OTHER");
+  }
 }
 
 int Main(int argc, char** argv) {
@@ -47,6 +65,8 @@ int Main(int argc, char** argv) {
     std::cout << "radalign-server " << RADALIGN_VERSION << "\n";
     return 0;
   }
+
+  ApplyScheduling(parsed->options.batch_scheduling);
 
   // The signals are taken by sigwait below; every thread started from here on inherits the mask.
   sigset_t stop_signals;

@@ -415,13 +415,16 @@ TEST(Options, DefaultsEnvironmentAndFlags) {
                  {{"RADALIGN_HTTP_LISTEN", "127.0.0.1:9"},
                   {"RADALIGN_GRPC_LISTEN", "[::1]:0"},
                   {"RADALIGN_DRAIN_TIMEOUT_S", "2.5"},
-                  {"RADALIGN_LOG_REQUESTS", "false"}});
+                  {"RADALIGN_LOG_REQUESTS", "false"},
+                  {"RADALIGN_SCHEDULING", "normal"}});
   ASSERT_TRUE(parsed.ok()) << parsed.error().message;
   EXPECT_EQ(parsed->options.http_listen, "127.0.0.1:0");  // the flag wins
   EXPECT_EQ(parsed->options.grpc_listen, "[::1]:0");
   EXPECT_EQ(parsed->options.workers, 3);
   EXPECT_EQ(parsed->options.drain_timeout_s, 2.5);
   EXPECT_FALSE(parsed->options.log_requests);
+  EXPECT_FALSE(parsed->options.batch_scheduling);
+  EXPECT_TRUE(Parse({})->options.batch_scheduling);
 
   EXPECT_EQ(Parse({"--help"})->action, ParsedCommandLine::Action::kHelp);
 }
@@ -435,6 +438,7 @@ TEST(Options, BadValuesNameTheFlagOrVariable) {
       {{"--max-message-bytes", "12"}, "--max-message-bytes: "},
       {{"--drain-timeout-s", "nan"}, "--drain-timeout-s: "},
       {{"--log-requests", "yes"}, "--log-requests: "},
+      {{"--scheduling", "fifo"}, "--scheduling: 'fifo' is not batch or normal"},
       {{"--bogus"}, "--bogus: unknown option"},
   };
   for (const auto& [args, prefix] : cases) {
@@ -453,7 +457,7 @@ TEST(Options, HelpListsEveryFlagAndVariable) {
        {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "--http-listen", "RADALIGN_HTTP_LISTEN",
         "--workers", "--max-queued", "--max-message-bytes", "--drain-timeout-s",
         "--header-timeout-s", "--read-timeout-s", "--http-threads", "--simulate-threads",
-        "--log-requests", "RADALIGN_LOG_REQUESTS"}) {
+        "--log-requests", "RADALIGN_LOG_REQUESTS", "--scheduling", "RADALIGN_SCHEDULING"}) {
     EXPECT_NE(usage.find(name), std::string::npos) << name;
   }
 }

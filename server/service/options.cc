@@ -111,6 +111,14 @@ const std::vector<Flag>& Flags() {
        "threads of one Simulate's Monte Carlo; 0: one per core",
        [](auto& o) { return std::to_string(o.simulate_threads); },
        Integer(&ServerOptions::simulate_threads, 0, 1024)},
+      {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
+       "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
+       [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
+       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+         if (value != "batch" && value != "normal") return "'" + value + "' is not batch or normal";
+         o->batch_scheduling = value == "batch";
+         return std::nullopt;
+       }},
       {"--log-requests", "RADALIGN_LOG_REQUESTS", "true|false",
        "one logfmt line per request on stderr",
        [](auto& o) { return std::string(o.log_requests ? "true" : "false"); },

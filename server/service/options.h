@@ -24,6 +24,8 @@ struct ServerOptions {
   int http_threads = 1;                        // HTTP I/O threads
   int simulate_threads = 1;                    // threads of one Simulate's Monte Carlo
   bool log_requests = true;                    // one logfmt line per request on stderr
+  // The threads' Linux scheduling policy: SCHED_BATCH (true) or SCHED_OTHER. README "Operations".
+  bool batch_scheduling = true;
 };
 
 struct ParsedCommandLine {

@@ -799,6 +799,22 @@ class StartupTest(unittest.TestCase):
         self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
         self.assertEqual(server.terminate(), 0, server.output())
 
+    def test_threads_run_as_sched_batch_unless_told_otherwise(self):
+        # Field 41 of /proc/PID/task/TID/stat is the policy: 3 is SCHED_BATCH, 0 SCHED_OTHER.
+        def policies(server):
+            out = set()
+            for task in glob.glob(f"/proc/{server.proc.pid}/task/*/stat"):
+                with open(task) as f:
+                    out.add(int(f.read().rsplit(")", 1)[1].split()[38]))
+            return out
+
+        for args, want in (((), {3}), (("--scheduling", "normal"), {0})):
+            server = Server(*args)
+            self.addCleanup(server.close)
+            self.assertEqual(curl(server.http_url + "/healthz").status, 200)
+            self.assertEqual(policies(server), want, args)
+            self.assertEqual(server.terminate(), 0, server.output())
+
     def test_help_lists_every_setting(self):
         result = subprocess.run([ARGS.server, "--help"], capture_output=True, text=True,
                                 timeout=30, check=False)
