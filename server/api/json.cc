@@ -73,11 +73,11 @@ const FieldDescriptor* FindField(const Descriptor* type, std::string_view key) {
   return nullptr;
 }
 
+// JSON's whitespace.
+bool IsSpace(char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t'; }
+
 std::string_view TrimSpaces(std::string_view token) {
-  while (!token.empty() && (token.back() == ' ' || token.back() == '\t' || token.back() == '\n' ||
-                            token.back() == '\r')) {
-    token.remove_suffix(1);
-  }
+  while (!token.empty() && IsSpace(token.back())) token.remove_suffix(1);
   return token;
 }
 
@@ -412,7 +412,6 @@ class Parser {
   }
 
   static bool IsDigit(char c) { return c >= '0' && c <= '9'; }
-  static bool IsSpace(char c) { return c == ' ' || c == '\n' || c == '\r' || c == '\t'; }
 
   // Eight ASCII digits at p, by SWAR: each byte 0x30..0x39.
   static bool EightDigits(const char* p) {

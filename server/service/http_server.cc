@@ -205,9 +205,8 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       body.assign(static_cast<const char*>(buffer_.data().data()), buffered);
       buffer_.consume(buffered);
       body.resize(*length);
-      return net::async_read(
-          stream_, net::buffer(body.data() + buffered, *length - buffered),
-          beast::bind_front_handler(&Session::OnBody, shared_from_this()));
+      return net::async_read(stream_, net::buffer(body.data() + buffered, *length - buffered),
+                             beast::bind_front_handler(&Session::OnBody, shared_from_this()));
     }
     buffer_.reserve(kBodyReadBytes);
     http::async_read(stream_, buffer_, *parser_,
