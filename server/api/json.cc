@@ -489,19 +489,24 @@ class Parser {
       if (p == start || (p != end && IsDigit(*p))) return nullptr;  // no digits, or more than 4
       exponent += exponent_negative ? -e : e;
     }
-    if (digits > 19) return nullptr;
+    if (digits > 19 || !RoundDecimal(mantissa, exponent, negative, integer, out)) return nullptr;
+    return p;
+  }
+
+  // mantissa x 10^exponent as simdjson rounds it after its digit loop (Clinger's fast path, else
+  // Eisel-Lemire). A zero keeps its sign only with a fraction or an exponent: protobuf reads "-0"
+  // as the integer zero. False outside simdjson's tables, or where Eisel-Lemire cannot decide.
+  static bool RoundDecimal(std::uint64_t mantissa, std::int64_t exponent, bool negative,
+                           bool integer, double* out) {
     if (mantissa == 0) {
       *out = negative && !integer ? -0.0 : 0.0;
-      return p;
+      return true;
     }
     if (exponent < simdjson::internal::smallest_power ||
         exponent > simdjson::internal::largest_power) {
-      return nullptr;
+      return false;
     }
-    if (!simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out)) {
-      return nullptr;
-    }
-    return p;
+    return simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out);
   }
 
 #if defined(__SSE2__)
@@ -509,7 +514,7 @@ class Parser {
   // before its ',' or ']', by SSE2 (x86-64's baseline) without a loop or a branch per digit: the
   // digits are gathered (each byte from the dot on taken from one further), left-aligned to 19
   // and multiplied out in pairs, quads and octets; the decimal exponent takes the alignment's
-  // zeros, and simdjson's compute_float_64 rounds as for PlainDouble. Returns the separator's
+  // zeros, and RoundDecimal rounds it as for PlainDouble. Returns the separator's
   // position, or nullptr for any other token (not an error: ReadPlainNumber reads those). Reads 33
   // bytes from p, within the parser's padding.
   static const char* ReadShortNumber(const char* p, const char* end, double* out) {
@@ -567,14 +572,8 @@ class Parser {
     const std::uint32_t last3 = static_cast<std::uint32_t>(_mm_cvtsi128_si32(d1));
     const std::uint64_t mantissa =
         first16 * 1000 + (last3 & 0xFF) * 100 + (last3 >> 8 & 0xFF) * 10 + (last3 >> 16 & 0xFF);
-    if (mantissa == 0) {
-      *out = negative && length > int_len ? -0.0 : 0.0;  // "-0" is protobuf's integer zero
-      return stop;
-    }
-    const std::int64_t exponent = -frac_len - (19 - n);
-    if (!simdjson::builtin::numberparsing::compute_float_64(exponent, mantissa, negative, *out)) {
-      return nullptr;
-    }
+    const bool integer = length == int_len;
+    if (!RoundDecimal(mantissa, -frac_len - (19 - n), negative, integer, out)) return nullptr;
     return stop;
   }
 #else
