@@ -17,13 +17,30 @@ find_package(Boost 1.74 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(simdjson CONFIG REQUIRED)
 
+option(RADALIGN_WERROR "Treat the project's warnings as errors (on in CI)" OFF)
+set(RADALIGN_SANITIZE "" CACHE STRING
+    "Sanitizers for every target: address,undefined or thread (empty: none)")
+set_property(CACHE RADALIGN_SANITIZE PROPERTY STRINGS "" "address,undefined" "thread")
+
 # Warnings are set per target through this interface library.
 add_library(radalign_warnings INTERFACE)
-target_compile_options(radalign_warnings INTERFACE -Wall -Wextra -Wpedantic)
+target_compile_options(radalign_warnings INTERFACE -Wall -Wextra -Wpedantic
+                                                   $<$<BOOL:${RADALIGN_WERROR}>:-Werror>)
 add_library(radalign::warnings ALIAS radalign_warnings)
+
+# A sanitizer applies to every object, generated code included, so that TSan sees every access.
+if(RADALIGN_SANITIZE)
+  if(NOT RADALIGN_SANITIZE MATCHES "^(address,undefined|undefined,address|address|undefined|thread)$")
+    message(FATAL_ERROR "RADALIGN_SANITIZE=${RADALIGN_SANITIZE}: use address,undefined or thread")
+  endif()
+  add_compile_options(-fsanitize=${RADALIGN_SANITIZE} -fno-omit-frame-pointer
+                      -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${RADALIGN_SANITIZE})
+endif()
 
 add_subdirectory(core)
 add_subdirectory(proto)
+add_subdirectory(api)
 add_subdirectory(server)
 add_subdirectory(client)
 

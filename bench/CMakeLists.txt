@@ -6,7 +6,7 @@ target_link_libraries(radalign_bench_core PRIVATE radalign::core benchmark::benc
 
 # Times one fit of a shared-vector file; bench/peer_scipy.py compares it with SciPy.
 add_executable(radalign_bench_fit_file bench_fit_file.cc)
-# It reads the file with tests/vectors.h, as the tests do.
+# It reads the file with tests/common/vectors.h, as the tests do.
 target_include_directories(radalign_bench_fit_file PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(radalign_bench_fit_file PRIVATE radalign::core protobuf::libprotobuf
                                                       radalign::warnings)

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "api/alignment_api.h"
-#include "api/json.h"
+#include "api/json/json.h"
 #include "radalign/core/fit.h"
 #include "radalign/v1/alignment.pb.h"
 

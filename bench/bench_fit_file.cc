@@ -15,7 +15,7 @@
 #include <vector>
 
 #include "radalign/core/fit.h"
-#include "tests/vectors.h"
+#include "tests/common/vectors.h"
 
 namespace {
 

@@ -19,7 +19,7 @@
 #include <string>
 
 #include "api/alignment_api.h"
-#include "api/json.h"
+#include "api/json/json.h"
 #include "radalign/v1/alignment.pb.h"
 
 namespace {

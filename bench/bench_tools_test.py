@@ -28,8 +28,12 @@ NOISY_TOL_ARCSEC = 1e-2  # vectors/README.md, Nelder-Mead
 BENCH = pathlib.Path(__file__).resolve().parent
 
 
+# The real-reference vectors use names the schema gains with issue 13; the peer reads neither.
+REAL_REFERENCE_VECTORS = ("fit_geodetic_reference.json", "fit_reference_radar.json")
+
+
 def vectors():
-    return sorted(VECTORS_DIR.glob("fit_*.json"))
+    return sorted(f for f in VECTORS_DIR.glob("fit_*.json") if f.name not in REAL_REFERENCE_VECTORS)
 
 
 class PeerServiceTest(unittest.TestCase):

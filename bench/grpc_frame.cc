@@ -12,7 +12,7 @@
 #include <sstream>
 #include <string>
 
-#include "api/json.h"
+#include "api/json/json.h"
 #include "radalign/v1/alignment.pb.h"
 
 namespace {

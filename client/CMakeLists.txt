@@ -22,6 +22,7 @@ add_custom_command(
   COMMENT "Generating grpc.health.v1 stubs"
   VERBATIM)
 add_library(radalign_health_grpc STATIC ${RADALIGN_HEALTH_SRCS})
+add_library(radalign::health_grpc ALIAS radalign_health_grpc)
 target_link_libraries(radalign_health_grpc PUBLIC protobuf::libprotobuf gRPC::grpc++)
 target_include_directories(radalign_health_grpc PUBLIC ${RADALIGN_HEALTH_OUT})
 target_compile_features(radalign_health_grpc PUBLIC cxx_std_20)
@@ -32,6 +33,6 @@ add_executable(radalign
   transport.cc
   grpc_transport.cc
   http_transport.cc)
-target_link_libraries(radalign PRIVATE radalign::api radalign::grpc radalign_health_grpc
+target_link_libraries(radalign PRIVATE radalign::api radalign::grpc radalign::health_grpc
                                        Boost::headers Threads::Threads radalign::warnings)
 target_compile_definitions(radalign PRIVATE RADALIGN_VERSION="${PROJECT_VERSION}")

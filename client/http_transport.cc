@@ -20,7 +20,7 @@
 #include <string_view>
 #include <utility>
 
-#include "api/json.h"
+#include "api/json/json.h"
 #include "transport.h"
 
 namespace radalign::client {

@@ -31,7 +31,7 @@
 
 #include "api/alignment_api.h"
 #include "api/error.h"
-#include "api/json.h"
+#include "api/json/json.h"
 #include "radalign/v1/alignment.pb.h"
 #include "report.h"
 #include "transport.h"

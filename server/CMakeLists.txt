@@ -1,18 +1,3 @@
-# The transport-neutral API layer: validate -> convert -> core -> convert. The gRPC and HTTP adapters
-# (radalign_service below) and the CLI's --local transport sit on top of it.
-add_library(radalign_api
-  api/alignment_api.cc
-  api/error.cc
-  api/json.cc
-  api/json_print.cc)
-add_library(radalign::api ALIAS radalign_api)
-# Headers are included as "api/...".
-target_include_directories(radalign_api PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_compile_features(radalign_api PUBLIC cxx_std_20)
-target_link_libraries(radalign_api
-  PUBLIC radalign::proto
-  PRIVATE radalign::core simdjson::simdjson radalign::warnings)
-
 # google.rpc.Status and BadRequest, for the structured error details of both transports. Debian
 # ships the .proto files in golang-github-gogo-googleapis-dev.
 find_path(RADALIGN_GOOGLEAPIS_DIR google/rpc/error_details.proto
@@ -35,6 +20,7 @@ add_custom_command(
   COMMENT "protoc: google/rpc/status.proto, error_details.proto"
   VERBATIM)
 add_library(radalign_rpc_status STATIC ${_rpc_sources})
+add_library(radalign::rpc_status ALIAS radalign_rpc_status)
 target_link_libraries(radalign_rpc_status PUBLIC protobuf::libprotobuf)
 target_include_directories(radalign_rpc_status PUBLIC ${_rpc_out})
 
@@ -56,7 +42,7 @@ add_library(radalign::service ALIAS radalign_service)
 target_include_directories(radalign_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_features(radalign_service PUBLIC cxx_std_20)
 target_link_libraries(radalign_service
-  PUBLIC radalign::api radalign::grpc radalign_rpc_status gRPC::grpc++ gRPC::grpc++_reflection
+  PUBLIC radalign::api radalign::grpc radalign::rpc_status gRPC::grpc++ gRPC::grpc++_reflection
          prometheus-cpp::core Boost::headers Threads::Threads
   PRIVATE radalign::warnings)
 

@@ -5,7 +5,7 @@
 
 #include <utility>
 
-#include "api/json.h"
+#include "api/json/json.h"
 
 namespace radalign::service {
 namespace {

@@ -17,7 +17,7 @@
 #include <utility>
 #include <vector>
 
-#include "api/json.h"
+#include "api/json/json.h"
 #include "service/error_mapping.h"
 #include "service/handlers.h"
 #include "service/http_router.h"

@@ -90,8 +90,14 @@ def load_vector(path):
         return json.load(f)
 
 
+# The real-reference vectors use the names of issue 13 (a WGS-84 site, references on their own clock,
+# another radar), which the schema does not have yet: the CLI test checks that they are refused.
+REAL_REFERENCE_VECTORS = ("fit_geodetic_reference.json", "fit_reference_radar.json")
+
+
 def fit_vectors():
-    files = sorted(glob.glob(os.path.join(ARGS.vectors, "fit_*.json")))
+    files = sorted(f for f in glob.glob(os.path.join(ARGS.vectors, "fit_*.json"))
+                   if os.path.basename(f) not in REAL_REFERENCE_VECTORS)
     if len(files) < 2:
         raise AssertionError(f"expected the shared fit vectors in {ARGS.vectors}")
     return files

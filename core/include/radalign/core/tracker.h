@@ -26,7 +26,7 @@ struct TrackerOptions {
   MeasurementNoise noise;  // measurement covariance diag(sigma^2)
   // White-noise acceleration intensity q. The simulated targets fly exact straight lines, so the
   // matched q is 0; 1e-6 keeps P from collapsing on long tracks and measured NEES 5.99 (6 dof) over
-  // 1000 runs, where 1e-2 gave 3.9 (tests/tracker_test.cc). Raise it for manoeuvring targets.
+  // 1000 runs, where 1e-2 gave 3.9 (tests/core/tracker_test.cc). Raise it for manoeuvring targets.
   double process_noise_m2_per_s3 = 1e-6;
 };
 

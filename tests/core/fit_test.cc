@@ -2,16 +2,17 @@
 
 #include <gtest/gtest.h>
 
+#include "common/tolerances.h"
+#include "common/vectors.h"
 #include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
-#include "vectors.h"
 
 namespace radalign::core {
 namespace {
 
-constexpr double kNoiselessTol_arcsec = 1e-3;  // vectors/README.md
-constexpr double kNoisyTol_arcsec = 1e-2;      // vectors/README.md
-constexpr double kReducedRelTol = 1e-12;       // the bound for the one-pass objective
+using testing::kNoiselessTol_arcsec;
+using testing::kNoisyTol_arcsec;
+constexpr double kReducedRelTol = 1e-12;  // the bound for the one-pass objective
 constexpr double kResidualRelTol = 1e-9;
 
 double MaxArcsec(const AngleBias& a, const AngleBias& b) {

@@ -4,8 +4,8 @@
 
 #include <Eigen/LU>
 
+#include "common/vectors.h"
 #include "radalign/core/random.h"
-#include "vectors.h"
 
 namespace radalign::core {
 namespace {

@@ -1,4 +1,4 @@
-#include "api/json.h"
+#include "api/json/json.h"
 
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/reflection.h>
@@ -30,7 +30,7 @@
 #include <unordered_set>
 #include <vector>
 
-#include "api/well_known_json.h"
+#include "api/json/well_known_json.h"
 
 namespace radalign::api {
 namespace {

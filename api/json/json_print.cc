@@ -29,8 +29,8 @@
 #include <string_view>
 #include <vector>
 
-#include "api/json.h"
-#include "api/well_known_json.h"
+#include "api/json/json.h"
+#include "api/json/well_known_json.h"
 
 namespace radalign::api {
 namespace {

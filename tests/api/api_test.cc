@@ -1,4 +1,4 @@
-// The transport-neutral API layer (server/api): validation, proto <-> core conversion, JSON, and
+// The transport-neutral API layer (api/): validation, proto <-> core conversion, JSON, and
 // Fit on the shared vectors.
 #include <gtest/gtest.h>
 
@@ -13,7 +13,9 @@
 
 #include "api/alignment_api.h"
 #include "api/error.h"
-#include "api/json.h"
+#include "api/json/json.h"
+#include "common/tolerances.h"
+#include "common/vectors.h"
 #include "radalign/core/bias_model.h"
 #include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
@@ -21,16 +23,15 @@
 #include "radalign/core/monte_carlo.h"
 #include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
-#include "vectors.h"
 
 namespace radalign::api {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr double kNoiselessTol_arcsec = 1e-3;  // vectors/README.md
-constexpr double kNoisyTol_arcsec = 1e-2;      // vectors/README.md
-constexpr double kFigureRelTol = 1e-6;         // samples, RMS before and after against the vectors
+using testing::kNoiselessTol_arcsec;
+using testing::kNoisyTol_arcsec;
+constexpr double kFigureRelTol = 1e-6;  // samples, RMS before and after against the vectors
 constexpr double kNoiselessRmsAfter_m = 1e-6;
 
 const core::Orientation kNominal = {0.0, 0.0, 30 * core::kRadPerDeg, 15 * core::kRadPerDeg};

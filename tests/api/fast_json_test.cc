@@ -1,9 +1,9 @@
 // api::ParseJson (simdjson driven by the message descriptors) against protobuf's own JSON parser,
 // the reference: on the shared vectors byte for byte, on every message of alignment.proto and of a
-// schema with every kind of field (tests/json_test_types.proto), on a table of malformed and tricky
-// inputs, and on randomly mutated documents. The two must agree (both accept with equal messages,
-// or both refuse) except where api/json.h documents that ParseJson is stricter. And api::PrintJson
-// against protobuf's printer: the same bytes, and parse(print(m)) == m.
+// schema with every kind of field (tests/api/json_test_types.proto), on a table of malformed and
+// tricky inputs, and on randomly mutated documents. The two must agree (both accept with equal
+// messages, or both refuse) except where api/json/json.h documents that ParseJson is stricter. And
+// api::PrintJson against protobuf's printer: the same bytes, and parse(print(m)) == m.
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/duration.pb.h>
 #include <google/protobuf/reflection.h>
@@ -33,10 +33,10 @@
 #include <vector>
 
 #include "api/alignment_api.h"
-#include "api/json.h"
+#include "api/json/json.h"
+#include "common/vectors.h"
 #include "json_test_types.pb.h"
 #include "radalign/v1/alignment.pb.h"
-#include "vectors.h"
 
 namespace radalign::api {
 namespace {
@@ -168,6 +168,12 @@ struct VectorPart {
   const Message* prototype;
 };
 
+// The real-reference vectors use names of issue 13 that the schema does not have yet; the CLI test
+// checks that they are refused by name.
+bool IsRealReferenceVector(const std::string& name) {
+  return name == "fit_geodetic_reference.json" || name == "fit_reference_radar.json";
+}
+
 std::vector<VectorPart> PartsOf(const std::string& name) {
   if (name.starts_with("fit_")) return {{{"request"}, &v1::FitRequest::default_instance()}};
   if (name == "transforms.json") {
@@ -180,7 +186,7 @@ TEST(FastJsonVectors, EverySharedFileParsesAsProtobufParsesIt) {
   int files = 0;
   for (const auto& entry : std::filesystem::directory_iterator(RADALIGN_VECTORS_DIR)) {
     const std::string name = entry.path().filename().string();
-    if (entry.path().extension() != ".json") continue;
+    if (entry.path().extension() != ".json" || IsRealReferenceVector(name)) continue;
     SCOPED_TRACE(name);
     ++files;
     const std::string text = ReadFile(entry.path().string());
@@ -951,7 +957,7 @@ TEST(FastJsonTable, MalformedAndTrickyInputsAgreeWithProtobuf) {
   }
 }
 
-// Where ParseJson is stricter than protobuf 3.21 (api/json.h): protobuf accepts these and
+// Where ParseJson is stricter than protobuf 3.21 (api/json/json.h): protobuf accepts these and
 // ParseJson refuses them, naming the field.
 struct Stricter {
   const Message* prototype;

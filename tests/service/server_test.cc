@@ -16,8 +16,8 @@
 #include <string>
 
 #include "api/alignment_api.h"
-#include "api/json.h"
-#include "api_vectors.h"
+#include "api/json/json.h"
+#include "common/api_vectors.h"
 #include "radalign/v1/alignment.grpc.pb.h"
 #include "service/options.h"
 

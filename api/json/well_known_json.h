@@ -1,6 +1,6 @@
 // The well-known types whose proto3 JSON form is not that of a plain message (Timestamp as a
-// string, Struct as any object, wrappers as their value, ...). api/json.cc and api/json_print.cc
-// hand them to protobuf's own parser and printer: they are off the hot path.
+// string, Struct as any object, wrappers as their value, ...). api/json/json.cc and
+// api/json/json_print.cc hand them to protobuf's own parser and printer: they are off the hot path.
 #pragma once
 
 #include <google/protobuf/descriptor.h>

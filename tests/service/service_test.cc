@@ -12,8 +12,8 @@
 #include <string>
 #include <thread>
 
-#include "api/json.h"
-#include "api_vectors.h"
+#include "api/json/json.h"
+#include "common/api_vectors.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
 #include "service/call.h"

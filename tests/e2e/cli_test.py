@@ -23,6 +23,9 @@ ARCSEC_PER_RAD = 648000.0 / math.pi
 NOISELESS_TOL_ARCSEC = 1e-3  # vectors/README.md
 NOISY_TOL_ARCSEC = 1e-2
 PAPER_BIAS_ARCSEC = (100.152, -50.565, -415.685)  # ALIGNMENT.md
+# The real-reference vectors use the names of issue 13 (a WGS-84 site, references on their own clock,
+# another radar), which the schema does not have yet: until then they are refused, naming the field.
+REAL_REFERENCE_VECTORS = ("fit_geodetic_reference.json", "fit_reference_radar.json")
 FIG4_COLUMNS = [
     "time_s", "samples", "rms_eps_arcsec", "rms_tau_arcsec", "rms_beta_arcsec",
     "mean_eps_arcsec", "mean_tau_arcsec", "mean_beta_arcsec",
@@ -91,8 +94,16 @@ class CliTest(unittest.TestCase):
 
     # --- fit ------------------------------------------------------------------------------------
 
+    def test_real_reference_vectors_are_refused_by_name_until_the_schema_has_them(self):
+        for name in REAL_REFERENCE_VECTORS:
+            with self.subTest(vector=name):
+                case = load_vector(os.path.join(VECTORS_DIR, name))
+                request = self.write("request.json", case["request"])
+                self.assert_bad_input(run("fit", "--local", request), "site: unknown field")
+
     def test_fit_reaches_the_vectors_bias(self):
-        files = sorted(glob.glob(os.path.join(VECTORS_DIR, "fit_*.json")))
+        files = sorted(f for f in glob.glob(os.path.join(VECTORS_DIR, "fit_*.json"))
+                       if os.path.basename(f) not in REAL_REFERENCE_VECTORS)
         self.assertGreaterEqual(len(files), 2, VECTORS_DIR)
         for path in files:
             with self.subTest(vector=os.path.basename(path)):

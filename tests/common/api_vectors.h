@@ -6,9 +6,9 @@
 
 #include <string>
 
-#include "api/json.h"
+#include "api/json/json.h"
+#include "common/vectors.h"
 #include "radalign/v1/alignment.pb.h"
-#include "vectors.h"
 
 namespace radalign::testing {
 

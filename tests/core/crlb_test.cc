@@ -2,9 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include "common/vectors.h"
 #include "radalign/core/monte_carlo.h"
 #include "radalign/core/random.h"
-#include "vectors.h"
 
 namespace radalign::core {
 namespace {

@@ -2,7 +2,7 @@
 //
 // ParseJson is simdjson (On-Demand) driven by the message's descriptors, so it serves any message
 // and a schema change needs no change here. It reads what protobuf 3.21's JsonStringToMessage
-// reads, into an equal message (tests/fast_json_test.cc holds the two side by side), about ten
+// reads, into an equal message (tests/api/fast_json_test.cc holds the two side by side), about ten
 // times as fast (BENCHMARKS.md, "JSON parse and print"):
 //   - both names of a field, lowerCamelCase json_name and the proto name; an unknown field is an
 //     error; null is the field's default (a google.protobuf.Value holds it);

@@ -7,10 +7,10 @@
 #include <functional>
 #include <thread>
 
+#include "common/vectors.h"
 #include "radalign/core/crlb.h"
 #include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
-#include "vectors.h"
 
 namespace radalign::core {
 namespace {

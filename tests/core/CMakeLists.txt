@@ -1,0 +1,10 @@
+radalign_add_test(frames_test frames_test.cc)
+radalign_add_test(scenario_test scenario_test.cc)
+radalign_add_test(fit_test fit_test.cc)
+radalign_add_test(crlb_test crlb_test.cc)
+radalign_add_test(extended_fit_test extended_fit_test.cc)
+target_link_libraries(extended_fit_test PRIVATE Threads::Threads)
+radalign_add_test(tracker_test tracker_test.cc)
+radalign_add_test(monte_carlo_test monte_carlo_test.cc)
+# Monte Carlo efficiency and robustness of the extended model: about a minute on two cores.
+radalign_add_test(efficiency_test LABEL acceptance efficiency_test.cc)

@@ -1,0 +1,24 @@
+# The `radalign` command line, in-process and against missing servers.
+add_test(NAME cli_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py
+                 $<TARGET_FILE:radalign> ${RADALIGN_VECTORS_DIR})
+
+# End-to-end: the started radalign-server over gRPC (grpcio), HTTP (curl), the CLI, promtool and a
+# real Prometheus; Debian's python3-grpcio, grpc-proto, curl and prometheus.
+add_test(NAME e2e_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/e2e_test.py
+                 --server $<TARGET_FILE:radalign-server> --cli $<TARGET_FILE:radalign>
+                 --vectors ${RADALIGN_VECTORS_DIR} --proto ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(e2e_test PROPERTIES TIMEOUT 300)
+
+# The container (docker/): the manifests must agree with each other and the Dockerfile; the image is
+# built and run with podman and checked over both transports. Both exit 77 (skipped) when their tools
+# are missing. The container test takes minutes cold, so it starts first (COST) and runs beside the rest.
+add_test(NAME docker_manifests_test
+         COMMAND ${Python3_EXECUTABLE} ${PROJECT_SOURCE_DIR}/docker/check-manifests.py
+                 ${PROJECT_SOURCE_DIR}/docker)
+add_test(NAME container_test
+         COMMAND bash ${PROJECT_SOURCE_DIR}/docker/test-container.sh
+                 ${RADALIGN_VECTORS_DIR}/fit_noisy_raw.json)
+set_tests_properties(docker_manifests_test container_test PROPERTIES SKIP_RETURN_CODE 77)
+set_tests_properties(container_test PROPERTIES TIMEOUT 1800 COST 10000 LABELS container)
