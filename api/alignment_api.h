@@ -2,8 +2,10 @@
 // convert. The gRPC and HTTP adapters and the CLI's --local transport are thin layers over these
 // pure functions, so everything here is testable without a server.
 //
-// Every field is validated before core sees it; an error names the field in proto field names with
-// its index ("tracks[1].range_m: length 299, expected 300 (time_s)"). Malformed input gives
+// Every field is validated before core sees it, but for the sample values of the paper's fit (the
+// default options): core checks those in its one pass over the columns, and when core refuses, the
+// API re-runs its value check only to name the field. An error names the field in proto field names
+// with its index ("tracks[1].range_m: length 299, expected 300 (time_s)"). Malformed input gives
 // kInvalidArgument, a request over a Limits bound kResourceExhausted. Core's own errors map
 // kInvalidArgument, kFailedPrecondition, kCancelled and kInternal to the same codes.
 // Units are those of the schema: radians, metres, seconds.
