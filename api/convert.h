@@ -55,11 +55,12 @@ void ToProto(const core::RmsPoint& p, v1::RmsPoint* point);
 void ToProto(const std::string& target_id, const core::TargetSeries& series,
              const core::SmoothedTrack& estimate, v1::SimulatedTrack* out);
 
-// Defaults of SimulateRequest's zero fields (alignment.proto comments).
-constexpr std::uint32_t kDefaultRandomTargets = 4;
-constexpr double kDefaultDurationS = 100.0;
-constexpr double kDefaultRateHz = 10.0;
-constexpr std::uint32_t kDefaultRuns = 1;
+// Defaults of SimulateRequest's zero fields, as the schema documents them (alignment.proto): part
+// of the request's meaning, so constants here and not deployment settings in Limits.
+constexpr std::uint32_t kDefaultRandomTargets = 4;  // random_targets, when no targets are given
+constexpr double kDefaultDurationS = 100.0;         // duration_s
+constexpr double kDefaultRateHz = 10.0;             // rate_hz
+constexpr std::uint32_t kDefaultRuns = 1;           // monte_carlo_runs
 
 // The request with its zero fields replaced by their defaults.
 struct SimulateSettings {

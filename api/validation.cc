@@ -17,7 +17,8 @@ using internal::Num;
 using internal::Settings;
 using internal::SimulateSettings;
 
-// The Kalman filter starts from two-point differencing, so a target needs two samples.
+// The Kalman filter starts from two-point differencing (tracker.h), so a target needs two samples:
+// core's contract, not a setting of the API, hence not in Limits.
 constexpr double kMinSamplesPerTarget = 2;
 
 #define RADALIGN_RETURN_IF_ERROR(expr)       \
@@ -275,7 +276,8 @@ MaybeError CheckSimulateSampling(const v1::SimulateRequest& request,
   if (samples_per_target < kMinSamplesPerTarget) {
     return Invalid("duration_s", Num(settings.duration_s) + " s at " + Num(settings.rate_hz) +
                                      " Hz gives " + Num(samples_per_target) +
-                                     " samples per target; the tracker needs at least 2");
+                                     " samples per target; the tracker needs at least " +
+                                     Num(kMinSamplesPerTarget));
   }
   const double samples_per_run = samples_per_target * settings.target_count;
   if (samples_per_run > static_cast<double>(limits.max_samples_per_run)) {
