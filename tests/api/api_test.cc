@@ -446,6 +446,74 @@ TEST(ApiValidation, EachSimulateRuleNamesTheField) {
   }
 }
 
+// One Limits bound set just under what the request asks: refused with the field, the request's
+// figure and the bound; the same request with the bound raised to that figure passes.
+struct LimitCase {
+  std::string name;
+  v1::SimulateRequest request;
+  std::function<void(Limits&, std::int64_t bound)> set_bound;
+  std::int64_t asked;  // what the request asks for
+  std::string expected;
+};
+
+// max_fit_samples is covered by FitLimitsGiveResourceExhausted; the others here, each with a bound
+// other than its default so that the test fails if the default were checked instead.
+TEST(ApiValidation, EachLimitsBoundRefusesNamingTheFieldAndTheFigure) {
+  v1::FitRequest fit_request = ValidFitRequest();
+  fit_request.mutable_options()->set_max_evaluations(7);
+  {
+    Limits limits;
+    limits.max_fit_evaluations = 6;
+    const auto response = Fit(fit_request, limits);
+    ASSERT_FALSE(response.ok());
+    EXPECT_EQ(response.error().code, ErrorCode::kResourceExhausted);
+    EXPECT_EQ(response.error().message, "options.max_evaluations: 7 is over the limit of 6");
+    limits.max_fit_evaluations = 7;
+    EXPECT_FALSE(ValidateFitRequest(fit_request, limits).has_value());
+  }
+
+  // SmallSimulateRequest: 3 runs, 4 random targets, 10 s at 10 Hz, 2 report times.
+  v1::SimulateRequest request = SmallSimulateRequest();
+  request.mutable_fit()->set_max_evaluations(7);
+  v1::SimulateRequest explicit_targets = request;
+  AddTargets(explicit_targets, 4);
+  const auto set_targets = [](Limits& l, std::int64_t b) {
+    l.max_simulate_targets = static_cast<std::uint32_t>(b);
+  };
+  const std::vector<LimitCase> cases = {
+      {"max_simulate_runs", request,
+       [](Limits& l, std::int64_t b) { l.max_simulate_runs = static_cast<std::uint32_t>(b); }, 3,
+       "monte_carlo_runs: 3 is over the limit of 2"},
+      {"max_simulate_targets, random", request, set_targets, 4,
+       "random_targets: 4 is over the limit of 3"},
+      {"max_simulate_targets, explicit", explicit_targets, set_targets, 4,
+       "targets: 4 targets, over the limit of 3"},
+      {"max_samples_per_target", request,
+       [](Limits& l, std::int64_t b) { l.max_samples_per_target = b; }, 100,
+       "duration_s: 10 s at 10 Hz gives 100 samples per target, over the limit of 99"},
+      {"max_samples_per_run", request, [](Limits& l, std::int64_t b) { l.max_samples_per_run = b; },
+       400,
+       "duration_s: 100 samples per target for 4 targets gives 400 samples per run, over the "
+       "limit of 399"},
+      {"max_report_times", request, [](Limits& l, std::int64_t b) { l.max_report_times = b; }, 2,
+       "report_times_s: 2 entries, over the limit of 1"},
+      {"max_fit_evaluations", request,
+       [](Limits& l, std::int64_t b) { l.max_fit_evaluations = static_cast<std::uint32_t>(b); }, 7,
+       "fit.max_evaluations: 7 is over the limit of 6"},
+  };
+  for (const LimitCase& c : cases) {
+    Limits limits;
+    c.set_bound(limits, c.asked - 1);
+    const auto response = Simulate(c.request, {}, limits);
+    ASSERT_FALSE(response.ok()) << c.name << ": accepted";
+    EXPECT_EQ(response.error().code, ErrorCode::kResourceExhausted) << c.name;
+    EXPECT_EQ(response.error().message, c.expected) << c.name;
+    c.set_bound(limits, c.asked);
+    EXPECT_FALSE(ValidateSimulateRequest(c.request, limits).has_value())
+        << c.name << " at the bound";
+  }
+}
+
 void ExpectSameBias(const v1::Bias& proto, const core::AngleBias& core, const std::string& what) {
   EXPECT_EQ(proto.epsilon_rad(), core[0]) << what;
   EXPECT_EQ(proto.tau_rad(), core[1]) << what;
