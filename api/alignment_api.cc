@@ -46,6 +46,37 @@ auto Guarded(F&& body) -> decltype(body()) {
   }
 }
 
+// The extended fit takes core's copy of the samples, checked in full first.
+Result<v1::FitResponse> FitExtendedModel(const v1::FitRequest& request) {
+  if (auto error = CheckFitRequestValues(request)) return *std::move(error);
+  std::vector<core::FitTrack> tracks;
+  tracks.reserve(request.tracks_size());
+  for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
+  auto summary = core::FitExtended(ToCore(request.nominal()), tracks,
+                                   ToCoreExtended(request.options(), request.include_residuals()));
+  if (!summary.ok()) return FromCore(summary.status());
+  return ToProto(*summary, tracks);
+}
+
+// The paper's fit reads the columns in place, no copy of the samples, and checks each sample's
+// domain in the same pass; the samples are walked for the error's field path only when a check
+// fails. A request with a bad sample gets the same error as from ValidateFitRequest.
+Result<v1::FitResponse> FitPaperModel(const v1::FitRequest& request) {
+  if (!TimesValid(request)) {
+    if (auto error = CheckFitRequestValues(request)) return *std::move(error);
+  }
+  std::vector<core::FitTrackColumns> tracks;
+  tracks.reserve(request.tracks_size());
+  for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
+  auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
+                                    request.include_residuals());
+  if (!summary.ok()) {
+    if (auto error = CheckFitRequestValues(request)) return *std::move(error);
+    return FromCore(summary.status());
+  }
+  return ToProto(*summary);
+}
+
 // Draws the random targets unless the request gives them; kFailedPrecondition when too few stay
 // in the field of view.
 std::optional<Error> DrawTargetsIfRandom(const v1::SimulateRequest& request,
@@ -69,33 +100,7 @@ std::optional<Error> DrawTargetsIfRandom(const v1::SimulateRequest& request,
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = CheckFitRequestShape(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
-    if (WantsExtendedFit(request.options())) {
-      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
-      std::vector<core::FitTrack> tracks;
-      tracks.reserve(request.tracks_size());
-      for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
-      auto summary =
-          core::FitExtended(ToCore(request.nominal()), tracks,
-                            ToCoreExtended(request.options(), request.include_residuals()));
-      if (!summary.ok()) return FromCore(summary.status());
-      return ToProto(*summary, tracks);
-    }
-    // The paper's fit reads the columns in place, no copy of the samples, and checks each sample's
-    // domain in the same pass; the samples are walked for the error's field path only when a
-    // check fails. A request with a bad sample gets the same error as from ValidateFitRequest.
-    if (!TimesValid(request)) {
-      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
-    }
-    std::vector<core::FitTrackColumns> tracks;
-    tracks.reserve(request.tracks_size());
-    for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
-    auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
-                                      request.include_residuals());
-    if (!summary.ok()) {
-      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
-      return FromCore(summary.status());
-    }
-    return ToProto(*summary);
+    return WantsExtendedFit(request.options()) ? FitExtendedModel(request) : FitPaperModel(request);
   });
 }
 
