@@ -28,6 +28,15 @@ target_compile_options(radalign_warnings INTERFACE -Wall -Wextra -Wpedantic
                                                    $<$<BOOL:${RADALIGN_WERROR}>:-Werror>)
 add_library(radalign::warnings ALIAS radalign_warnings)
 
+option(RADALIGN_FUZZ "Build the libFuzzer harnesses of tests/fuzz (clang; bench/fuzz.sh)" OFF)
+if(RADALIGN_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "RADALIGN_FUZZ needs clang: CXX=clang++-14 (Debian clang-14, libfuzzer-14-dev)")
+  endif()
+  set(RADALIGN_SANITIZE "address,undefined")
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+
 # A sanitizer applies to every object, generated code included, so that TSan sees every access.
 if(RADALIGN_SANITIZE)
   if(NOT RADALIGN_SANITIZE MATCHES "^(address,undefined|undefined,address|address|undefined|thread)$")

@@ -20,8 +20,10 @@ function(radalign_add_test name)
   endif()
 endfunction()
 
-# The tree mirrors the code: core/, api/, service/ (server/), e2e/ (started processes).
+# The tree mirrors the code: core/, api/, service/ (server/), e2e/ (started processes); fuzz/ holds
+# the fuzz harnesses and replays their corpus.
 add_subdirectory(core)
 add_subdirectory(api)
 add_subdirectory(service)
 add_subdirectory(e2e)
+add_subdirectory(fuzz)
