@@ -108,8 +108,7 @@ class GrpcTransport final : public Transport {
     if (status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
       message += " (--deadline-s " + FormatSeconds(deadline_s_) + ")";
     }
-    return ErrorFromGrpcCode(static_cast<int>(status.error_code()), std::move(message),
-                             "--grpc " + address_);
+    return ErrorFromGrpcCode(status.error_code(), std::move(message), "--grpc " + address_);
   }
 
   std::string address_;

@@ -97,26 +97,33 @@ api::Result<Url> ParseUrl(const std::string& text) {
 
 // A JSON error body without the {"code","message"} shape: a code from the HTTP status, as the
 // gRPC-HTTP mapping does it (API.md "Errors" read backwards).
-int GrpcCodeOfHttpStatus(unsigned status) {
+grpc::StatusCode GrpcCodeOfHttpStatus(unsigned status) {
   switch (status) {
     case 400:
-      return 3;  // INVALID_ARGUMENT
+      return grpc::StatusCode::INVALID_ARGUMENT;
     case 404:
-      return 5;  // NOT_FOUND
-    case 405:
-      return 12;  // UNIMPLEMENTED: the route has no such method
+      return grpc::StatusCode::NOT_FOUND;
+    case 405:  // the route has no such method
+    case 501:
+      return grpc::StatusCode::UNIMPLEMENTED;
     case 413:
     case 429:
-      return 8;  // RESOURCE_EXHAUSTED
-    case 501:
-      return 12;  // UNIMPLEMENTED
+      return grpc::StatusCode::RESOURCE_EXHAUSTED;
     case 503:
-      return 14;  // UNAVAILABLE
+      return grpc::StatusCode::UNAVAILABLE;
     case 504:
-      return 4;  // DEADLINE_EXCEEDED
+      return grpc::StatusCode::DEADLINE_EXCEEDED;
     default:
-      return status >= 500 ? 13 : 2;  // INTERNAL, else UNKNOWN
+      return status >= 500 ? grpc::StatusCode::INTERNAL : grpc::StatusCode::UNKNOWN;
   }
+}
+
+// The body's "code": a canonical code's number, or UNKNOWN as gRPC reads any other.
+grpc::StatusCode GrpcCodeOfNumber(double number) {
+  for (int code = 0; code < api::kCanonicalCodes; ++code) {
+    if (number == code) return static_cast<grpc::StatusCode>(code);
+  }
+  return grpc::StatusCode::UNKNOWN;
 }
 
 struct Reply {
@@ -184,7 +191,7 @@ class HttpTransport final : public Transport {
       const auto message = fields.find("message");
       if (code != fields.end() && code->second.has_number_value() && message != fields.end() &&
           message->second.has_string_value()) {
-        return ErrorFromGrpcCode(static_cast<int>(code->second.number_value()),
+        return ErrorFromGrpcCode(GrpcCodeOfNumber(code->second.number_value()),
                                  message->second.string_value(), Where());
       }
     }

@@ -146,6 +146,7 @@ int ExitCode(api::ErrorCode code) {
     case api::ErrorCode::kDeadlineExceeded:
     case api::ErrorCode::kCancelled:
     case api::ErrorCode::kInternal:
+    case api::ErrorCode::kUnavailable:
       break;
   }
   return kExitFailure;

@@ -1,6 +1,5 @@
 #include "transport.h"
 
-#include <array>
 #include <cstdio>
 #include <string>
 #include <utility>
@@ -24,52 +23,50 @@ class LocalTransport final : public Transport {
   }
 };
 
-// The canonical names, indexed by code number (grpc/status.h).
-constexpr std::array<std::string_view, 17> kGrpcCodeNames = {
-    "OK",        "CANCELLED",      "UNKNOWN",           "INVALID_ARGUMENT",   "DEADLINE_EXCEEDED",
-    "NOT_FOUND", "ALREADY_EXISTS", "PERMISSION_DENIED", "RESOURCE_EXHAUSTED", "FAILED_PRECONDITION",
-    "ABORTED",   "OUT_OF_RANGE",   "UNIMPLEMENTED",     "INTERNAL",           "UNAVAILABLE",
-    "DATA_LOSS", "UNAUTHENTICATED"};
-
 }  // namespace
 
-api::Error ErrorFromGrpcCode(int grpc_code, std::string message, std::string_view where) {
+api::Error ErrorFromGrpcCode(grpc::StatusCode grpc_code, std::string message,
+                             std::string_view where) {
   using api::ErrorCode;
   ErrorCode code = ErrorCode::kInternal;
   bool callers = false;  // the caller's request was wrong: the message names the field
   switch (grpc_code) {
-    case 1:
+    case grpc::StatusCode::CANCELLED:
       code = ErrorCode::kCancelled;
       break;
-    case 3:
-    case 11:  // OUT_OF_RANGE
+    case grpc::StatusCode::INVALID_ARGUMENT:
+    case grpc::StatusCode::OUT_OF_RANGE:
       code = ErrorCode::kInvalidArgument;
       callers = true;
       break;
-    case 4:
+    case grpc::StatusCode::DEADLINE_EXCEEDED:
       code = ErrorCode::kDeadlineExceeded;
       break;
-    case 5:
+    case grpc::StatusCode::NOT_FOUND:
       code = ErrorCode::kNotFound;
       break;
-    case 8:
+    case grpc::StatusCode::RESOURCE_EXHAUSTED:
       code = ErrorCode::kResourceExhausted;
       callers = true;
       break;
-    case 9:
+    case grpc::StatusCode::FAILED_PRECONDITION:
       code = ErrorCode::kFailedPrecondition;
       callers = true;
       break;
-    case 12:
+    case grpc::StatusCode::UNIMPLEMENTED:
       code = ErrorCode::kUnimplemented;
       break;
+    case grpc::StatusCode::UNAVAILABLE:
+      code = ErrorCode::kUnavailable;
+      break;
     default:
-      break;  // UNKNOWN, UNAVAILABLE, INTERNAL, ...: not the caller's fault
+      break;  // UNKNOWN, INTERNAL, DATA_LOSS, ...: not the caller's fault
   }
   if (callers) return {code, std::move(message)};
-  const std::string name = grpc_code >= 0 && grpc_code < static_cast<int>(kGrpcCodeNames.size())
-                               ? std::string(kGrpcCodeNames[grpc_code])
-                               : "code " + std::to_string(grpc_code);
+  const int number = static_cast<int>(grpc_code);
+  const std::string name = number >= 0 && number < api::kCanonicalCodes
+                               ? std::string(api::CanonicalCodeName(number))
+                               : "code " + std::to_string(number);
   return {code, std::string(where) + ": " + name + (message.empty() ? "" : ": " + message)};
 }
 

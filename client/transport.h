@@ -7,6 +7,8 @@
 // that names the field, so a bad request reads the same over every transport.
 #pragma once
 
+#include <grpcpp/support/status_code_enum.h>
+
 #include <memory>
 #include <string>
 #include <string_view>
@@ -51,10 +53,11 @@ struct TransportSpec {
 // kInvalidArgument for an address or URL that cannot be used (naming the flag).
 api::Result<std::unique_ptr<Transport>> MakeTransport(const TransportSpec& spec);
 
-// The api::Error for a gRPC status code (its number, as also carried by the HTTP error body).
-// Request errors keep the server's message, which names the field; the others are prefixed
-// with `where` and the code's name ("127.0.0.1:50051: UNAVAILABLE: ...").
-api::Error ErrorFromGrpcCode(int grpc_code, std::string message, std::string_view where);
+// The api::Error for a gRPC status code (over HTTP, the error body's code number). Request errors
+// keep the server's message, which names the field; the others are prefixed with `where` and the
+// code's name ("127.0.0.1:50051: UNAVAILABLE: ...").
+api::Error ErrorFromGrpcCode(grpc::StatusCode grpc_code, std::string message,
+                             std::string_view where);
 
 // "60", "0.5": seconds for messages.
 std::string FormatSeconds(double seconds);

@@ -1,5 +1,6 @@
-# google.rpc.Status and BadRequest, for the structured error details of both transports. Debian
-# ships the .proto files in golang-github-gogo-googleapis-dev.
+# google.rpc.Status and BadRequest, for the structured error details of both transports, and
+# google.rpc.Code, which the tests hold the code names to. Debian ships the .proto files in
+# golang-github-gogo-googleapis-dev.
 find_path(RADALIGN_GOOGLEAPIS_DIR google/rpc/error_details.proto
           PATHS /usr/share/gocode/src/github.com/gogo/googleapis
           DOC "Directory holding google/rpc/*.proto (golang-github-gogo-googleapis-dev)"
@@ -7,7 +8,7 @@ find_path(RADALIGN_GOOGLEAPIS_DIR google/rpc/error_details.proto
 # protobuf_generate would place the outputs relative to this directory, so call protoc directly.
 set(_rpc_out ${CMAKE_CURRENT_BINARY_DIR}/googleapis)
 set(_rpc_sources)
-foreach(_name status error_details)
+foreach(_name status error_details code)
   list(APPEND _rpc_sources ${_rpc_out}/google/rpc/${_name}.pb.cc ${_rpc_out}/google/rpc/${_name}.pb.h)
 endforeach()
 add_custom_command(
@@ -15,9 +16,11 @@ add_custom_command(
   COMMAND ${CMAKE_COMMAND} -E make_directory ${_rpc_out}
   COMMAND protobuf::protoc --cpp_out=${_rpc_out} -I${RADALIGN_GOOGLEAPIS_DIR}
           -I${Protobuf_INCLUDE_DIRS} google/rpc/status.proto google/rpc/error_details.proto
+          google/rpc/code.proto
   DEPENDS ${RADALIGN_GOOGLEAPIS_DIR}/google/rpc/status.proto
-          ${RADALIGN_GOOGLEAPIS_DIR}/google/rpc/error_details.proto protobuf::protoc
-  COMMENT "protoc: google/rpc/status.proto, error_details.proto"
+          ${RADALIGN_GOOGLEAPIS_DIR}/google/rpc/error_details.proto
+          ${RADALIGN_GOOGLEAPIS_DIR}/google/rpc/code.proto protobuf::protoc
+  COMMENT "protoc: google/rpc/status.proto, error_details.proto, code.proto"
   VERBATIM)
 add_library(radalign_rpc_status STATIC ${_rpc_sources})
 add_library(radalign::rpc_status ALIAS radalign_rpc_status)
@@ -34,6 +37,7 @@ add_library(radalign_service
   service/http_router.cc
   service/http_server.cc
   service/metrics.cc
+  service/routes.cc
   service/options.cc
   service/request_log.cc
   service/server.cc

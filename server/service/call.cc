@@ -43,6 +43,15 @@ api::Error Stopped(const CallToken& token) {
   return {api::ErrorCode::kCancelled, "request cancelled"};
 }
 
+api::Error ServerBusy(int workers, std::size_t queued) {
+  return api::ResourceExhausted("server busy: " + std::to_string(workers) + " workers and " +
+                                std::to_string(queued) + " queued requests; retry later");
+}
+
+api::Error ShuttingDown() {
+  return {api::ErrorCode::kUnavailable, "server is shutting down; retry on another replica"};
+}
+
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
                                         const ComputeOptions& options, CallReport* report) {
   if (token.CheckDeadline()) return Stopped(token);

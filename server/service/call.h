@@ -87,6 +87,11 @@ struct ComputeOptions {
 // CANCELLED otherwise.
 api::Error Stopped(const CallToken& token);
 
+// RESOURCE_EXHAUSTED: the worker pool's queue is full (429 over HTTP).
+api::Error ServerBusy(int workers, std::size_t queued);
+// UNAVAILABLE: the server takes no new calls (starting up or draining; 503 over HTTP).
+api::Error ShuttingDown();
+
 // api::Fit / api::Simulate under the token: refused if it is already set, stopped (Simulate) when
 // it is set meanwhile, and DEADLINE_EXCEEDED if the deadline passed before the work finished.
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,

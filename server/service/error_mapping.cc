@@ -9,27 +9,28 @@
 
 namespace radalign::service {
 
-grpc::StatusCode GrpcCode(api::ErrorCode code) {
-  switch (code) {
-    case api::ErrorCode::kInvalidArgument:
-      return grpc::StatusCode::INVALID_ARGUMENT;
-    case api::ErrorCode::kFailedPrecondition:
-      return grpc::StatusCode::FAILED_PRECONDITION;
-    case api::ErrorCode::kResourceExhausted:
-      return grpc::StatusCode::RESOURCE_EXHAUSTED;
-    case api::ErrorCode::kDeadlineExceeded:
-      return grpc::StatusCode::DEADLINE_EXCEEDED;
-    case api::ErrorCode::kCancelled:
-      return grpc::StatusCode::CANCELLED;
-    case api::ErrorCode::kUnimplemented:
-      return grpc::StatusCode::UNIMPLEMENTED;
-    case api::ErrorCode::kInternal:
-      return grpc::StatusCode::INTERNAL;
-    case api::ErrorCode::kNotFound:
-      return grpc::StatusCode::NOT_FOUND;
-  }
-  return grpc::StatusCode::UNKNOWN;
+namespace {
+
+// An api::ErrorCode is its gRPC code's number.
+constexpr bool SameNumber(api::ErrorCode code, grpc::StatusCode grpc_code) {
+  return static_cast<int>(code) == static_cast<int>(grpc_code);
 }
+
+}  // namespace
+
+static_assert(SameNumber(api::ErrorCode::kCancelled, grpc::StatusCode::CANCELLED));
+static_assert(SameNumber(api::ErrorCode::kInvalidArgument, grpc::StatusCode::INVALID_ARGUMENT));
+static_assert(SameNumber(api::ErrorCode::kDeadlineExceeded, grpc::StatusCode::DEADLINE_EXCEEDED));
+static_assert(SameNumber(api::ErrorCode::kNotFound, grpc::StatusCode::NOT_FOUND));
+static_assert(SameNumber(api::ErrorCode::kResourceExhausted, grpc::StatusCode::RESOURCE_EXHAUSTED));
+static_assert(SameNumber(api::ErrorCode::kFailedPrecondition,
+                         grpc::StatusCode::FAILED_PRECONDITION));
+static_assert(SameNumber(api::ErrorCode::kUnimplemented, grpc::StatusCode::UNIMPLEMENTED));
+static_assert(SameNumber(api::ErrorCode::kInternal, grpc::StatusCode::INTERNAL));
+static_assert(SameNumber(api::ErrorCode::kUnavailable, grpc::StatusCode::UNAVAILABLE));
+static_assert(api::kCanonicalCodes == grpc::StatusCode::UNAUTHENTICATED + 1);
+
+grpc::StatusCode GrpcCode(api::ErrorCode code) { return static_cast<grpc::StatusCode>(code); }
 
 int HttpStatus(api::ErrorCode code) {
   switch (code) {
@@ -41,6 +42,7 @@ int HttpStatus(api::ErrorCode code) {
     case api::ErrorCode::kDeadlineExceeded:
       return 504;
     case api::ErrorCode::kCancelled:
+    case api::ErrorCode::kUnavailable:
       return 503;
     case api::ErrorCode::kUnimplemented:
       return 501;
@@ -112,8 +114,28 @@ grpc::Status ToGrpcStatus(const api::Error& error) {
   return grpc::Status(code, error.message, status.SerializeAsString());
 }
 
-HttpError ToHttpError(const api::Error& error) {
-  return {HttpStatus(error.code), GrpcCode(error.code), error.message};
+HttpErrorReply ToHttpReply(const api::Error& error, std::string_view allow) {
+  HttpErrorReply reply;
+  switch (error.http_hint) {
+    case api::HttpStatusHint::kNone:
+      reply.status = HttpStatus(error.code);
+      break;
+    case api::HttpStatusHint::kMethodNotAllowed:
+      reply.status = 405;
+      reply.allow = std::string(allow);
+      break;
+    case api::HttpStatusHint::kPayloadTooLarge:
+      reply.status = 413;
+      break;
+    case api::HttpStatusHint::kUnsupportedMediaType:
+      reply.status = 415;
+      break;
+    case api::HttpStatusHint::kRequestTimeout:
+      reply.status = 408;
+      break;
+  }
+  reply.body = ErrorBody(GrpcCode(error.code), error.message);
+  return reply;
 }
 
 std::string ErrorBody(grpc::StatusCode code, std::string_view message) {

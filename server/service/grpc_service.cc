@@ -7,6 +7,7 @@
 
 #include "service/error_mapping.h"
 #include "service/handlers.h"
+#include "service/routes.h"
 
 namespace radalign::service {
 namespace {
@@ -33,7 +34,7 @@ class Reactor final : public grpc::ServerUnaryReactor {
 
 struct Call {
   const ServiceContext* context;
-  GrpcMethod method;
+  ApiMethod method;
   Clock::time_point start;
   std::string peer;
   Reactor* reactor;
@@ -46,10 +47,10 @@ void Finish(const Call& call, const grpc::Status& status, const CallReport& repo
   if (call.context->log.enabled()) {
     LogLine line;
     line.Add("transport", "grpc")
-        .Add("method", GrpcMethodName(call.method))
+        .Add("method", ApiMethodName(call.method))
         .Add("code", GrpcCodeName(status.error_code()))
         .AddMs("duration_ms", seconds);
-    if (call.method == GrpcMethod::kFit) {
+    if (call.method == ApiMethod::kFit) {
       line.Add("samples", report.samples).Add("evaluations", report.evaluations);
     } else {
       line.Add("runs", report.runs);
@@ -63,7 +64,7 @@ void Finish(const Call& call, const grpc::Status& status, const CallReport& repo
   call.reactor->Finish(status);
 }
 
-grpc::ServerUnaryReactor* Start(const ServiceContext& context, GrpcMethod method,
+grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
                                 grpc::CallbackServerContext* server_context,
                                 const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
                                 Handler handler) {
@@ -83,10 +84,7 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, GrpcMethod method
     Finish(call, grpc::Status::OK, report);
   });
   if (!queued) {
-    Finish(call,
-           ToGrpcStatus(api::ResourceExhausted(
-               "server busy: " + std::to_string(context.pool.threads()) + " workers and " +
-               std::to_string(context.pool.max_queued()) + " queued requests; retry later")),
+    Finish(call, ToGrpcStatus(ServerBusy(context.pool.threads(), context.pool.max_queued())),
            CallReport{});
   }
   return reactor;
@@ -97,13 +95,13 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, GrpcMethod method
 grpc::ServerUnaryReactor* AlignmentService::Fit(grpc::CallbackServerContext* call,
                                                 const grpc::ByteBuffer* request,
                                                 grpc::ByteBuffer* response) {
-  return Start(context_, GrpcMethod::kFit, call, request, response, &GrpcFit);
+  return Start(context_, ApiMethod::kFit, call, request, response, &GrpcFit);
 }
 
 grpc::ServerUnaryReactor* AlignmentService::Simulate(grpc::CallbackServerContext* call,
                                                      const grpc::ByteBuffer* request,
                                                      grpc::ByteBuffer* response) {
-  return Start(context_, GrpcMethod::kSimulate, call, request, response, &GrpcSimulate);
+  return Start(context_, ApiMethod::kSimulate, call, request, response, &GrpcSimulate);
 }
 
 }  // namespace radalign::service

@@ -130,4 +130,10 @@ api::Result<std::string> JsonSimulate(const std::string& request, CallToken& tok
   return out;
 }
 
+api::Result<std::string> JsonCall(ApiMethod method, const std::string& request, CallToken& token,
+                                  const ComputeOptions& options, CallReport* report) {
+  if (method == ApiMethod::kFit) return JsonFit(request, token, options, report);
+  return JsonSimulate(request, token, options, report);
+}
+
 }  // namespace radalign::service

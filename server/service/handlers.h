@@ -11,6 +11,7 @@
 
 #include "api/error.h"
 #include "service/call.h"
+#include "service/routes.h"
 
 namespace radalign::service {
 
@@ -23,5 +24,8 @@ api::Result<std::string> JsonFit(const std::string& request, CallToken& token,
                                  const ComputeOptions& options, CallReport* report);
 api::Result<std::string> JsonSimulate(const std::string& request, CallToken& token,
                                       const ComputeOptions& options, CallReport* report);
+// JsonFit or JsonSimulate, as `method` says: the HTTP adapter's two API routes.
+api::Result<std::string> JsonCall(ApiMethod method, const std::string& request, CallToken& token,
+                                  const ComputeOptions& options, CallReport* report);
 
 }  // namespace radalign::service

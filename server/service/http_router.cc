@@ -6,20 +6,6 @@
 namespace radalign::service {
 namespace {
 
-struct RouteSpec {
-  std::string_view path;
-  HttpRoute route;
-  bool post;  // POST with a JSON body; else GET (and HEAD)
-};
-
-constexpr RouteSpec kRoutes[] = {
-    {"/v1/alignment:fit", HttpRoute::kFit, true},
-    {"/v1/scenarios:simulate", HttpRoute::kSimulate, true},
-    {"/healthz", HttpRoute::kHealthz, false},
-    {"/readyz", HttpRoute::kReadyz, false},
-    {"/metrics", HttpRoute::kMetrics, false},
-};
-
 std::string_view Trim(std::string_view text) {
   while (!text.empty() && (text.front() == ' ' || text.front() == '\t')) text.remove_prefix(1);
   while (!text.empty() && (text.back() == ' ' || text.back() == '\t')) text.remove_suffix(1);
@@ -48,32 +34,31 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
                            std::optional<std::uint64_t> content_length,
                            std::uint64_t body_limit_bytes) {
   const std::string_view path = target.substr(0, target.find('?'));
-  const RouteSpec* spec = nullptr;
-  for (const RouteSpec& candidate : kRoutes) {
-    if (candidate.path == path) spec = &candidate;
-  }
+  const RouteSpec* spec = FindRoute(path);
   RouteDecision decision;
   if (spec == nullptr) {
-    decision.error = HttpError{404, grpc::StatusCode::NOT_FOUND,
-                               "no route for " + std::string(method) + " " + std::string(path)};
+    decision.error = api::Error{api::ErrorCode::kNotFound,
+                                "no route for " + std::string(method) + " " + std::string(path)};
     return decision;
   }
   decision.route = spec->route;
   const bool method_ok = spec->post ? method == "POST" : (method == "GET" || method == "HEAD");
   if (!method_ok) {
     decision.allow = spec->post ? "POST" : "GET, HEAD";
-    decision.error = HttpError{405, grpc::StatusCode::UNIMPLEMENTED,
-                               std::string(path) + ": method " + std::string(method) +
-                                   " not allowed; use " + std::string(decision.allow)};
+    decision.error = api::Error{api::ErrorCode::kUnimplemented,
+                                std::string(path) + ": method " + std::string(method) +
+                                    " not allowed; use " + std::string(decision.allow),
+                                api::HttpStatusHint::kMethodNotAllowed};
     return decision;
   }
   if (!spec->post) return decision;
   if (!IsJsonMediaType(content_type)) {
-    decision.error = HttpError{
-        415, grpc::StatusCode::INVALID_ARGUMENT,
+    decision.error = api::Error{
+        api::ErrorCode::kInvalidArgument,
         content_type.empty()
             ? std::string("content-type: missing; send application/json")
-            : "content-type: '" + std::string(content_type) + "' is not application/json"};
+            : "content-type: '" + std::string(content_type) + "' is not application/json",
+        api::HttpStatusHint::kUnsupportedMediaType};
     return decision;
   }
   if (content_length && *content_length > body_limit_bytes) {
@@ -82,24 +67,19 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
   return decision;
 }
 
-HttpError BodyTooLarge(std::uint64_t body_limit_bytes) {
-  return {413, grpc::StatusCode::RESOURCE_EXHAUSTED,
-          "request body: over the limit of " + std::to_string(body_limit_bytes) + " bytes"};
+api::Error BodyTooLarge(std::uint64_t body_limit_bytes) {
+  return {api::ErrorCode::kResourceExhausted,
+          "request body: over the limit of " + std::to_string(body_limit_bytes) + " bytes",
+          api::HttpStatusHint::kPayloadTooLarge};
 }
 
-HttpError ShuttingDown() {
-  return {503, grpc::StatusCode::UNAVAILABLE, "server is shutting down; retry on another replica"};
+api::Error BodyTimedOut() {
+  return {api::ErrorCode::kDeadlineExceeded, "request body: not received within the read timeout",
+          api::HttpStatusHint::kRequestTimeout};
 }
 
-HttpError ServerBusy(int workers, std::size_t queued) {
-  return {429, grpc::StatusCode::RESOURCE_EXHAUSTED,
-          "server busy: " + std::to_string(workers) + " workers and " + std::to_string(queued) +
-              " queued requests; retry later"};
-}
-
-HttpError MalformedHttp(std::string_view reason) {
-  return {400, grpc::StatusCode::INVALID_ARGUMENT,
-          "malformed HTTP request: " + std::string(reason)};
+api::Error MalformedHttp(std::string_view reason) {
+  return api::InvalidArgument("malformed HTTP request: " + std::string(reason));
 }
 
 }  // namespace radalign::service

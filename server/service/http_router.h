@@ -15,15 +15,15 @@
 #include <optional>
 #include <string_view>
 
-#include "service/error_mapping.h"
-#include "service/metrics.h"
+#include "api/error.h"
+#include "service/routes.h"
 
 namespace radalign::service {
 
 struct RouteDecision {
   HttpRoute route = HttpRoute::kUnmatched;
-  std::optional<HttpError> error;  // answer this instead of running the route
-  std::string_view allow;          // the Allow header of a 405
+  std::optional<api::Error> error;  // answer this instead of running the route
+  std::string_view allow;           // the Allow header of a 405
 };
 
 // `target` is the request-target (a query string is ignored); `content_type` empty when absent.
@@ -35,10 +35,9 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
 // True for application/json, with any parameters ("; charset=utf-8"), in any letter case.
 bool IsJsonMediaType(std::string_view content_type);
 
-// Errors of the transport itself, in the same body as the mapped api::Errors.
-HttpError BodyTooLarge(std::uint64_t body_limit_bytes);  // 413 RESOURCE_EXHAUSTED
-HttpError ShuttingDown();                                // 503 UNAVAILABLE
-HttpError ServerBusy(int workers, std::size_t queued);   // 429 RESOURCE_EXHAUSTED
-HttpError MalformedHttp(std::string_view reason);        // 400 INVALID_ARGUMENT
+// The refusals of HTTP itself, answered through ToHttpReply as every other api::Error.
+api::Error BodyTooLarge(std::uint64_t body_limit_bytes);  // 413 RESOURCE_EXHAUSTED
+api::Error BodyTimedOut();                                // 408 DEADLINE_EXCEEDED
+api::Error MalformedHttp(std::string_view reason);        // 400 INVALID_ARGUMENT
 
 }  // namespace radalign::service

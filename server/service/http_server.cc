@@ -168,11 +168,9 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (decision.error) {
       // The body is left unread, so the connection cannot carry another request.
       if (has_body) keep_alive_ = false, linger_ = true;
-      if (!decision.allow.empty()) allow_ = std::string(decision.allow);
-      return RespondError(*decision.error);
+      return RespondError(*decision.error, decision.allow);
     }
-    if (!context().ready.load() &&
-        (decision.route == HttpRoute::kFit || decision.route == HttpRoute::kSimulate)) {
+    if (!context().ready.load() && RouteApiMethod(decision.route)) {
       if (has_body) keep_alive_ = false, linger_ = true;
       return RespondError(ShuttingDown());
     }
@@ -221,8 +219,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     }
     if (ec == beast::error::timeout) {
       keep_alive_ = false;
-      return RespondError(HttpError{408, grpc::StatusCode::DEADLINE_EXCEEDED,
-                                    "request body: not received within the read timeout"});
+      return RespondError(BodyTimedOut());
     }
     if (ec) return Close();
     Dispatch();
@@ -243,22 +240,20 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       case HttpRoute::kUnmatched:
         break;
     }
-    RespondError(HttpError{404, grpc::StatusCode::NOT_FOUND, "no route"});
+    RespondError({api::ErrorCode::kNotFound, "no route"});
   }
 
   void Compute() {
     token_ = context().in_flight.Begin();
     auto token = token_;
     auto body = std::make_shared<std::string>(std::move(parser_->get().body()));
-    const bool fit = exchange_.route == HttpRoute::kFit;
+    const ApiMethod method = *RouteApiMethod(exchange_.route);
     context().metrics.in_flight(Transport::kHttp).Increment();
     stream_.expires_never();
-    const bool queued = context().pool.TrySubmit([self = shared_from_this(), token, body, fit] {
+    const bool queued = context().pool.TrySubmit([self = shared_from_this(), token, body, method] {
       CallReport report;
-      auto result = fit ? JsonFit(*body, *token, self->context().compute, &report)
-                        : JsonSimulate(*body, *token, self->context().compute, &report);
-      self->context().metrics.Record(
-          Transport::kHttp, fit ? GrpcMethod::kFit : GrpcMethod::kSimulate, report, result.ok());
+      auto result = JsonCall(method, *body, *token, self->context().compute, &report);
+      self->context().metrics.Record(Transport::kHttp, method, report, result.ok());
       auto done = std::make_shared<api::Result<std::string>>(std::move(result));
       net::post(self->stream_.get_executor(), [self, done, report] {
         self->context().metrics.in_flight(Transport::kHttp).Decrement();
@@ -266,7 +261,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
         self->exchange_.computed = true;
         self->StopWatching();
         if (self->client_gone_) return self->Abandon(*done);
-        if (!done->ok()) return self->RespondError(ToHttpError(done->error()));
+        if (!done->ok()) return self->RespondError(done->error());
         self->Respond(200, kJson, std::move(done->value()));
       });
     });
@@ -323,10 +318,13 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     Close();
   }
 
-  void RespondError(const HttpError& error) {
-    exchange_.code = error.code;
+  // `allow`: the route's methods, sent with a 405.
+  void RespondError(const api::Error& error, std::string_view allow = {}) {
+    exchange_.code = GrpcCode(error.code);
     exchange_.error = error.message;
-    Respond(error.http_status, kJson, ErrorBody(error.code, error.message));
+    HttpErrorReply reply = ToHttpReply(error, allow);
+    allow_ = std::move(reply.allow);
+    Respond(reply.status, kJson, std::move(reply.body));
   }
 
   void Respond(int status, std::string_view content_type, std::string body) {

@@ -3,13 +3,15 @@
 #include <prometheus/text_serializer.h>
 
 #include <algorithm>
-#include <cctype>
 #include <string>
 #include <vector>
 
 namespace radalign::service {
 namespace {
 
+using prometheus::BuildCounter;
+using prometheus::BuildGauge;
+using prometheus::BuildHistogram;
 using prometheus::Histogram;
 
 // From 0.5 ms (a small fit) to a minute (a long Monte Carlo).
@@ -37,26 +39,6 @@ Histogram::BucketBoundaries Decades(double from, double to) {
   }
   return buckets;
 }
-
-constexpr std::array<grpc::StatusCode, 17> kAllGrpcCodes = {
-    grpc::StatusCode::OK,
-    grpc::StatusCode::CANCELLED,
-    grpc::StatusCode::UNKNOWN,
-    grpc::StatusCode::INVALID_ARGUMENT,
-    grpc::StatusCode::DEADLINE_EXCEEDED,
-    grpc::StatusCode::NOT_FOUND,
-    grpc::StatusCode::ALREADY_EXISTS,
-    grpc::StatusCode::PERMISSION_DENIED,
-    grpc::StatusCode::RESOURCE_EXHAUSTED,
-    grpc::StatusCode::FAILED_PRECONDITION,
-    grpc::StatusCode::ABORTED,
-    grpc::StatusCode::OUT_OF_RANGE,
-    grpc::StatusCode::UNIMPLEMENTED,
-    grpc::StatusCode::INTERNAL,
-    grpc::StatusCode::UNAVAILABLE,
-    grpc::StatusCode::DATA_LOSS,
-    grpc::StatusCode::UNAUTHENTICATED,
-};
 
 constexpr std::array<std::string_view, 3> kStageNames = {"decode", "compute", "encode"};
 
@@ -86,131 +68,13 @@ std::string_view TransportName(Transport transport) {
   return transport == Transport::kGrpc ? "grpc" : "http";
 }
 
-std::string_view GrpcMethodName(GrpcMethod method) {
-  return method == GrpcMethod::kFit ? "Fit" : "Simulate";
-}
-
-std::string_view GrpcCodeLabel(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::OK:
-      return "OK";
-    case grpc::StatusCode::CANCELLED:
-      return "Canceled";
-    case grpc::StatusCode::UNKNOWN:
-      return "Unknown";
-    case grpc::StatusCode::INVALID_ARGUMENT:
-      return "InvalidArgument";
-    case grpc::StatusCode::DEADLINE_EXCEEDED:
-      return "DeadlineExceeded";
-    case grpc::StatusCode::NOT_FOUND:
-      return "NotFound";
-    case grpc::StatusCode::ALREADY_EXISTS:
-      return "AlreadyExists";
-    case grpc::StatusCode::PERMISSION_DENIED:
-      return "PermissionDenied";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      return "ResourceExhausted";
-    case grpc::StatusCode::FAILED_PRECONDITION:
-      return "FailedPrecondition";
-    case grpc::StatusCode::ABORTED:
-      return "Aborted";
-    case grpc::StatusCode::OUT_OF_RANGE:
-      return "OutOfRange";
-    case grpc::StatusCode::UNIMPLEMENTED:
-      return "Unimplemented";
-    case grpc::StatusCode::INTERNAL:
-      return "Internal";
-    case grpc::StatusCode::UNAVAILABLE:
-      return "Unavailable";
-    case grpc::StatusCode::DATA_LOSS:
-      return "DataLoss";
-    case grpc::StatusCode::UNAUTHENTICATED:
-      return "Unauthenticated";
-    default:
-      return "Unknown";
-  }
-}
-
-std::string_view GrpcCodeName(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::OK:
-      return "OK";
-    case grpc::StatusCode::CANCELLED:
-      return "CANCELLED";
-    case grpc::StatusCode::UNKNOWN:
-      return "UNKNOWN";
-    case grpc::StatusCode::INVALID_ARGUMENT:
-      return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED:
-      return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND:
-      return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS:
-      return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED:
-      return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION:
-      return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED:
-      return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE:
-      return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED:
-      return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL:
-      return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE:
-      return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS:
-      return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED:
-      return "UNAUTHENTICATED";
-    default:
-      return "UNKNOWN";
-  }
-}
-
-std::string_view HttpRoutePath(HttpRoute route) {
-  switch (route) {
-    case HttpRoute::kFit:
-      return "/v1/alignment:fit";
-    case HttpRoute::kSimulate:
-      return "/v1/scenarios:simulate";
-    case HttpRoute::kHealthz:
-      return "/healthz";
-    case HttpRoute::kReadyz:
-      return "/readyz";
-    case HttpRoute::kMetrics:
-      return "/metrics";
-    case HttpRoute::kUnmatched:
-      break;
-  }
-  return "unmatched";
-}
-
-HttpMethod HttpMethodOf(std::string_view method) {
-  if (method == "GET") return HttpMethod::kGet;
-  if (method == "HEAD") return HttpMethod::kHead;
-  if (method == "POST") return HttpMethod::kPost;
-  if (method == "PUT") return HttpMethod::kPut;
-  if (method == "DELETE") return HttpMethod::kDelete;
-  if (method == "PATCH") return HttpMethod::kPatch;
-  if (method == "OPTIONS") return HttpMethod::kOptions;
-  return HttpMethod::kOther;
-}
-
-std::string_view HttpMethodName(HttpMethod method) {
-  constexpr std::array<std::string_view, kHttpMethods> kNames = {
-      "GET", "HEAD", "POST", "PUT", "DELETE", "PATCH", "OPTIONS", "OTHER"};
-  return kNames[static_cast<int>(method)];
-}
-
 Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
-  using prometheus::BuildCounter;
-  using prometheus::BuildGauge;
-  using prometheus::BuildHistogram;
+  AddGrpcFamilies();
+  AddHttpFamilies();
+  AddWorkFamilies();
+}
+
+void Metrics::AddGrpcFamilies() {
   const std::string service(kGrpcServiceName);
 
   grpc_started_family_ = &BuildCounter()
@@ -236,21 +100,23 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
                         .Name("grpc_server_msg_sent_total")
                         .Help("Total number of gRPC stream messages sent by the server.")
                         .Register(*registry_);
-  for (int m = 0; m < kGrpcMethods; ++m) {
+  for (int m = 0; m < kApiMethods; ++m) {
     const prometheus::Labels labels = {{"grpc_service", service},
-                                       {"grpc_method", std::string(GrpcMethodName(GrpcMethod(m)))},
+                                       {"grpc_method", std::string(ApiMethodName(ApiMethod(m)))},
                                        {"grpc_type", "unary"}};
     grpc_started_[m] = &grpc_started_family_->Add(labels);
     grpc_seconds_[m] = &grpc_seconds.Add(labels, LatencyBuckets());
     grpc_received_[m] = &grpc_received.Add(labels);
     grpc_sent_[m] = &grpc_sent.Add(labels);
-    for (grpc::StatusCode code : kAllGrpcCodes) {
+    for (int code = 0; code < api::kCanonicalCodes; ++code) {
       prometheus::Labels with_code = labels;
-      with_code.emplace("grpc_code", std::string(GrpcCodeLabel(code)));
-      grpc_handled_[m][static_cast<int>(code)] = &grpc_handled_family_->Add(with_code);
+      with_code.emplace("grpc_code", std::string(api::CanonicalCodeLabel(code)));
+      grpc_handled_[m][code] = &grpc_handled_family_->Add(with_code);
     }
   }
+}
 
+void Metrics::AddHttpFamilies() {
   http_requests_family_ = &BuildCounter()
                                .Name("http_requests_total")
                                .Help("HTTP requests answered, by method, route and status code.")
@@ -276,7 +142,9 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
       }
     }
   }
+}
 
+void Metrics::AddWorkFamilies() {
   fit_samples_ = &BuildHistogram()
                       .Name("radalign_fit_samples")
                       .Help("Samples per successful fit (over all tracks).")
@@ -312,21 +180,21 @@ Metrics::Metrics() : registry_(std::make_shared<prometheus::Registry>()) {
   }
 }
 
-void Metrics::GrpcStarted(GrpcMethod method) {
+void Metrics::GrpcStarted(ApiMethod method) {
   grpc_started_[static_cast<int>(method)]->Increment();
   grpc_received_[static_cast<int>(method)]->Increment();
 }
 
-void Metrics::GrpcHandled(GrpcMethod method, grpc::StatusCode code, double seconds,
+void Metrics::GrpcHandled(ApiMethod method, grpc::StatusCode code, double seconds,
                           bool sent_message) {
   const int m = static_cast<int>(method);
   const int c = static_cast<int>(code);
-  if (c >= 0 && c < kGrpcCodes) {
+  if (c >= 0 && c < api::kCanonicalCodes) {
     grpc_handled_[m][c]->Increment();
   } else {
     grpc_handled_family_
         ->Add({{"grpc_service", std::string(kGrpcServiceName)},
-               {"grpc_method", std::string(GrpcMethodName(method))},
+               {"grpc_method", std::string(ApiMethodName(method))},
                {"grpc_type", "unary"},
                {"grpc_code", "Unknown"}})
         .Increment();
@@ -366,12 +234,12 @@ void Metrics::HttpHandled(HttpMethod method, HttpRoute route, int status, double
   histogram->Observe(seconds);
 }
 
-void Metrics::Record(Transport transport, GrpcMethod method, const CallReport& report, bool ok) {
+void Metrics::Record(Transport transport, ApiMethod method, const CallReport& report, bool ok) {
   const auto& stages = stage_seconds_[static_cast<int>(transport)];
   const double seconds[3] = {report.decode_s, report.compute_s, report.encode_s};
   for (int s = 0; s < report.stages && s < 3; ++s) stages[s]->Observe(seconds[s]);
   if (!ok) return;
-  if (method == GrpcMethod::kFit) {
+  if (method == ApiMethod::kFit) {
     fit_samples_->Observe(static_cast<double>(report.samples));
     fit_evaluations_->Observe(static_cast<double>(report.evaluations));
   } else {

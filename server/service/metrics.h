@@ -26,7 +26,9 @@
 #include <string>
 #include <string_view>
 
+#include "api/error.h"
 #include "service/call.h"
+#include "service/routes.h"
 
 namespace radalign::service {
 
@@ -34,37 +36,17 @@ enum class Transport { kGrpc, kHttp };
 inline constexpr int kTransports = 2;
 std::string_view TransportName(Transport transport);
 
-enum class GrpcMethod { kFit, kSimulate };
-inline constexpr int kGrpcMethods = 2;
-inline constexpr std::string_view kGrpcServiceName = "radalign.v1.AlignmentService";
-std::string_view GrpcMethodName(GrpcMethod method);
-// "OK", "InvalidArgument", ...: the spelling of go-grpc-prometheus (Go's codes.Code.String()).
-std::string_view GrpcCodeLabel(grpc::StatusCode code);
-// "INVALID_ARGUMENT", ...: the canonical spelling, for logs.
-std::string_view GrpcCodeName(grpc::StatusCode code);
-
-// The HTTP routes of API.md; kUnmatched for every other target.
-enum class HttpRoute { kFit, kSimulate, kHealthz, kReadyz, kMetrics, kUnmatched };
-inline constexpr int kHttpRoutes = 6;
-std::string_view HttpRoutePath(HttpRoute route);  // "/v1/alignment:fit", ..., "unmatched"
-
-// The method label: one of a fixed set, so that a client cannot grow the label space.
-enum class HttpMethod { kGet, kHead, kPost, kPut, kDelete, kPatch, kOptions, kOther };
-inline constexpr int kHttpMethods = 8;
-HttpMethod HttpMethodOf(std::string_view method);
-std::string_view HttpMethodName(HttpMethod method);
-
 class Metrics {
  public:
   Metrics();
   Metrics(const Metrics&) = delete;
   Metrics& operator=(const Metrics&) = delete;
 
-  void GrpcStarted(GrpcMethod method);
-  void GrpcHandled(GrpcMethod method, grpc::StatusCode code, double seconds, bool sent_message);
+  void GrpcStarted(ApiMethod method);
+  void GrpcHandled(ApiMethod method, grpc::StatusCode code, double seconds, bool sent_message);
   void HttpHandled(HttpMethod method, HttpRoute route, int status, double seconds);
   // Stage timings and the work done (samples, evaluations, runs) of a call that computed.
-  void Record(Transport transport, GrpcMethod method, const CallReport& report, bool ok);
+  void Record(Transport transport, ApiMethod method, const CallReport& report, bool ok);
   prometheus::Gauge& in_flight(Transport transport) {
     return *in_flight_[static_cast<int>(transport)];
   }
@@ -75,7 +57,11 @@ class Metrics {
  private:
   static constexpr std::array<int, 12> kHttpStatuses = {200, 400, 404, 405, 408, 413,
                                                         415, 429, 500, 501, 503, 504};
-  static constexpr int kGrpcCodes = 17;
+
+  // The constructor's parts: the families of each kind, with their label sets.
+  void AddGrpcFamilies();
+  void AddHttpFamilies();
+  void AddWorkFamilies();
 
   std::shared_ptr<prometheus::Registry> registry_;
   prometheus::Family<prometheus::Counter>* grpc_started_family_;
@@ -83,11 +69,11 @@ class Metrics {
   prometheus::Family<prometheus::Counter>* http_requests_family_;
   prometheus::Family<prometheus::Histogram>* http_duration_family_;
 
-  std::array<prometheus::Counter*, kGrpcMethods> grpc_started_{};
-  std::array<std::array<prometheus::Counter*, kGrpcCodes>, kGrpcMethods> grpc_handled_{};
-  std::array<prometheus::Histogram*, kGrpcMethods> grpc_seconds_{};
-  std::array<prometheus::Counter*, kGrpcMethods> grpc_received_{};
-  std::array<prometheus::Counter*, kGrpcMethods> grpc_sent_{};
+  std::array<prometheus::Counter*, kApiMethods> grpc_started_{};
+  std::array<std::array<prometheus::Counter*, api::kCanonicalCodes>, kApiMethods> grpc_handled_{};
+  std::array<prometheus::Histogram*, kApiMethods> grpc_seconds_{};
+  std::array<prometheus::Counter*, kApiMethods> grpc_received_{};
+  std::array<prometheus::Counter*, kApiMethods> grpc_sent_{};
 
   // [route][method][status index]; null until first use for the combinations start-up left out.
   std::array<

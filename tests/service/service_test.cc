@@ -5,6 +5,7 @@
 #include <grpcpp/impl/codegen/proto_utils.h>
 #include <gtest/gtest.h>
 
+#include <cctype>
 #include <chrono>
 #include <future>
 #include <map>
@@ -14,6 +15,7 @@
 
 #include "api/json/json.h"
 #include "common/api_vectors.h"
+#include "google/rpc/code.pb.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
 #include "service/call.h"
@@ -22,6 +24,7 @@
 #include "service/http_router.h"
 #include "service/metrics.h"
 #include "service/options.h"
+#include "service/routes.h"
 #include "service/worker_pool.h"
 
 namespace radalign::service {
@@ -64,6 +67,7 @@ TEST(ErrorMapping, EveryApiCodeHasOneGrpcCodeAndOneHttpStatus) {
       {ErrorCode::kUnimplemented, grpc::StatusCode::UNIMPLEMENTED, 501},
       {ErrorCode::kInternal, grpc::StatusCode::INTERNAL, 500},
       {ErrorCode::kNotFound, grpc::StatusCode::NOT_FOUND, 404},
+      {ErrorCode::kUnavailable, grpc::StatusCode::UNAVAILABLE, 503},
   };
   for (const Row& row : rows) {
     SCOPED_TRACE(std::string(api::ErrorCodeName(row.code)));
@@ -74,9 +78,76 @@ TEST(ErrorMapping, EveryApiCodeHasOneGrpcCodeAndOneHttpStatus) {
     const grpc::Status status = ToGrpcStatus({row.code, "x: y"});
     EXPECT_EQ(status.error_code(), row.grpc);
     EXPECT_EQ(status.error_message(), "x: y");
-    const HttpError http = ToHttpError({row.code, "x: y"});
-    EXPECT_EQ(http.http_status, row.http);
-    EXPECT_EQ(http.code, row.grpc);
+    const HttpErrorReply http = ToHttpReply({row.code, "x: y"}, "POST");
+    EXPECT_EQ(http.status, row.http);
+    EXPECT_EQ(http.body, ErrorBody(row.grpc, "x: y"));
+    EXPECT_EQ(http.allow, "");  // only a 405 says which methods
+  }
+}
+
+// The statuses HTTP has beyond the code's own: the body keeps the code, only the status changes.
+TEST(ErrorMapping, HttpStatusHintsGiveTheirStatusAndKeepTheCode) {
+  struct Row {
+    ErrorCode code;
+    api::HttpStatusHint hint;
+    int http;
+    std::string_view allow;
+  };
+  const Row rows[] = {
+      {ErrorCode::kUnimplemented, api::HttpStatusHint::kMethodNotAllowed, 405, "POST"},
+      {ErrorCode::kResourceExhausted, api::HttpStatusHint::kPayloadTooLarge, 413, ""},
+      {ErrorCode::kInvalidArgument, api::HttpStatusHint::kUnsupportedMediaType, 415, ""},
+      {ErrorCode::kDeadlineExceeded, api::HttpStatusHint::kRequestTimeout, 408, ""},
+  };
+  for (const Row& row : rows) {
+    SCOPED_TRACE(row.http);
+    const api::Error error{row.code, "x: y", row.hint};
+    const HttpErrorReply http = ToHttpReply(error, "POST");
+    EXPECT_EQ(http.status, row.http);
+    EXPECT_EQ(http.allow, row.allow);
+    EXPECT_EQ(http.body, ErrorBody(GrpcCode(row.code), "x: y"));
+    // gRPC has no such statuses: the code alone.
+    EXPECT_EQ(ToGrpcStatus(error).error_code(), GrpcCode(row.code));
+  }
+}
+
+// One table of names, held to google/rpc/code.proto: the canonical name of every number, and Go's
+// spelling of it for the metrics' labels (the name in CamelCase, but "OK" and "Canceled").
+TEST(ErrorMapping, CanonicalCodeNamesAreGoogleRpcCodes) {
+  for (int code = 0; code < api::kCanonicalCodes; ++code) {
+    SCOPED_TRACE(code);
+    ASSERT_TRUE(google::rpc::Code_IsValid(code));
+    EXPECT_EQ(api::CanonicalCodeName(code), google::rpc::Code_Name(code));
+    EXPECT_EQ(GrpcCodeName(static_cast<grpc::StatusCode>(code)), google::rpc::Code_Name(code));
+    std::string camel;
+    bool word_start = true;
+    for (char c : api::CanonicalCodeName(code)) {
+      if (c == '_') {
+        word_start = true;
+        continue;
+      }
+      camel += word_start ? c : static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+      word_start = false;
+    }
+    if (camel == "Ok") camel = "OK";
+    if (camel == "Cancelled") camel = "Canceled";
+    EXPECT_EQ(api::CanonicalCodeLabel(code), camel);
+  }
+  EXPECT_FALSE(google::rpc::Code_IsValid(api::kCanonicalCodes));
+  EXPECT_EQ(api::CanonicalCodeName(api::kCanonicalCodes), "UNKNOWN");
+  EXPECT_EQ(api::CanonicalCodeName(-1), "UNKNOWN");
+  EXPECT_EQ(api::CanonicalCodeLabel(99), "Unknown");
+
+  // Each API code's name and number are its gRPC code's, both ways round.
+  for (ErrorCode code :
+       {ErrorCode::kCancelled, ErrorCode::kInvalidArgument, ErrorCode::kDeadlineExceeded,
+        ErrorCode::kNotFound, ErrorCode::kResourceExhausted, ErrorCode::kFailedPrecondition,
+        ErrorCode::kUnimplemented, ErrorCode::kInternal, ErrorCode::kUnavailable}) {
+    google::rpc::Code parsed = google::rpc::OK;
+    ASSERT_TRUE(google::rpc::Code_Parse(std::string(api::ErrorCodeName(code)), &parsed))
+        << api::ErrorCodeName(code);
+    EXPECT_EQ(static_cast<int>(parsed), static_cast<int>(GrpcCode(code)));
+    EXPECT_EQ(static_cast<int>(parsed), static_cast<int>(code));
   }
 }
 
@@ -171,25 +242,52 @@ TEST(HttpRouter, RouteMethodContentTypeAndBodyLimitGiveTheStatus) {
     const RouteDecision d =
         RouteRequest(row.method, row.target, row.content_type, row.length, kLimit);
     EXPECT_EQ(d.route, row.route);
-    EXPECT_EQ(d.error ? d.error->http_status : 0, row.status);
+    EXPECT_EQ(d.error ? ToHttpReply(*d.error, d.allow).status : 0, row.status);
     EXPECT_EQ(d.allow, row.allow);
+    if (d.error) {
+      EXPECT_EQ(ToHttpReply(*d.error, d.allow).allow, row.allow);
+    }
   }
 }
 
+// The one table of routes: each path finds its route, and only Fit and Simulate run the API.
+TEST(HttpRouter, RoutesAndPathsRoundTrip) {
+  for (HttpRoute route : {HttpRoute::kFit, HttpRoute::kSimulate, HttpRoute::kHealthz,
+                          HttpRoute::kReadyz, HttpRoute::kMetrics}) {
+    const RouteSpec* spec = FindRoute(HttpRoutePath(route));
+    ASSERT_NE(spec, nullptr) << HttpRoutePath(route);
+    EXPECT_EQ(spec->route, route);
+  }
+  EXPECT_EQ(HttpRoutePath(HttpRoute::kUnmatched), "unmatched");
+  EXPECT_EQ(FindRoute("unmatched"), nullptr);
+  EXPECT_EQ(RouteApiMethod(HttpRoute::kFit), ApiMethod::kFit);
+  EXPECT_EQ(RouteApiMethod(HttpRoute::kSimulate), ApiMethod::kSimulate);
+  EXPECT_EQ(RouteApiMethod(HttpRoute::kMetrics), std::nullopt);
+  EXPECT_EQ(ApiMethodName(ApiMethod::kSimulate), "Simulate");
+}
+
 TEST(HttpRouter, TransportErrorsHaveTheirGrpcCodes) {
-  EXPECT_EQ(RouteRequest("GET", "/x", "", {}, 1).error->code, grpc::StatusCode::NOT_FOUND);
-  EXPECT_EQ(RouteRequest("GET", "/v1/alignment:fit", "", {}, 1).error->code,
+  EXPECT_EQ(GrpcCode(RouteRequest("GET", "/x", "", {}, 1).error->code),
+            grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(GrpcCode(RouteRequest("GET", "/v1/alignment:fit", "", {}, 1).error->code),
             grpc::StatusCode::UNIMPLEMENTED);
-  EXPECT_EQ(RouteRequest("POST", "/v1/alignment:fit", "text/csv", {}, 1).error->code,
+  EXPECT_EQ(GrpcCode(RouteRequest("POST", "/v1/alignment:fit", "text/csv", {}, 1).error->code),
             grpc::StatusCode::INVALID_ARGUMENT);
-  const HttpError too_large = BodyTooLarge(64);
-  EXPECT_EQ(too_large.http_status, 413);
-  EXPECT_EQ(too_large.code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  const api::Error too_large = BodyTooLarge(64);
+  EXPECT_EQ(ToHttpReply(too_large).status, 413);
+  EXPECT_EQ(GrpcCode(too_large.code), grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_NE(too_large.message.find("64 bytes"), std::string::npos);
-  EXPECT_EQ(ShuttingDown().http_status, 503);
-  EXPECT_EQ(ShuttingDown().code, grpc::StatusCode::UNAVAILABLE);
-  EXPECT_EQ(ServerBusy(2, 8).http_status, 429);
-  EXPECT_EQ(ServerBusy(2, 8).code, grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(ToHttpReply(BodyTimedOut()).status, 408);
+  EXPECT_EQ(GrpcCode(BodyTimedOut().code), grpc::StatusCode::DEADLINE_EXCEEDED);
+  EXPECT_EQ(ToHttpReply(MalformedHttp("x")).status, 400);
+  EXPECT_EQ(GrpcCode(MalformedHttp("x").code), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_EQ(ToHttpReply(ShuttingDown()).status, 503);
+  EXPECT_EQ(GrpcCode(ShuttingDown().code), grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(ToHttpReply(ServerBusy(2, 8)).status, 429);
+  EXPECT_EQ(GrpcCode(ServerBusy(2, 8).code), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  // The one busy message, which both transports send.
+  EXPECT_EQ(ServerBusy(2, 8).message, "server busy: 2 workers and 8 queued requests; retry later");
+  EXPECT_EQ(ToGrpcStatus(ServerBusy(2, 8)).error_message(), ServerBusy(2, 8).message);
 }
 
 // --- handlers ------------------------------------------------------------------------------------
@@ -307,7 +405,7 @@ TEST(Handlers, RequestOverALimitIsResourceExhausted) {
   auto out = GrpcFit(ToBytes(request), token, options, &report);
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kResourceExhausted);
-  EXPECT_EQ(ToHttpError(out.error()).http_status, 429);
+  EXPECT_EQ(ToHttpReply(out.error()).status, 429);
 }
 
 TEST(Handlers, CancelledOrExpiredTokenStopsTheCall) {
@@ -323,7 +421,7 @@ TEST(Handlers, CancelledOrExpiredTokenStopsTheCall) {
   out = GrpcFit(ToBytes(request), expired, {}, &report);
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
-  EXPECT_EQ(ToHttpError(out.error()).http_status, 504);
+  EXPECT_EQ(ToHttpReply(out.error()).status, 504);
 }
 
 // 100,000 runs would take minutes; the deadline must stop the Monte Carlo after the run it is in.
@@ -489,14 +587,14 @@ TEST(Metrics, LabelSetsExistAtStartAndCountWhatHappened) {
   EXPECT_NE(text.find(R"(radalign_request_stage_seconds_count{stage="decode",transport="http"} 0)"),
             std::string::npos);
 
-  metrics.GrpcStarted(GrpcMethod::kFit);
-  metrics.GrpcHandled(GrpcMethod::kFit, grpc::StatusCode::INVALID_ARGUMENT, 0.002, false);
+  metrics.GrpcStarted(ApiMethod::kFit);
+  metrics.GrpcHandled(ApiMethod::kFit, grpc::StatusCode::INVALID_ARGUMENT, 0.002, false);
   metrics.HttpHandled(HttpMethod::kPut, HttpRoute::kHealthz, 405, 0.001);  // not foreseen
   CallReport report;
   report.stages = 3;
   report.samples = 1200;
   report.evaluations = 150;
-  metrics.Record(Transport::kGrpc, GrpcMethod::kFit, report, true);
+  metrics.Record(Transport::kGrpc, ApiMethod::kFit, report, true);
   text = metrics.Serialize();
   EXPECT_NE(
       text.find(
