@@ -196,7 +196,7 @@ void Metrics::GrpcHandled(ApiMethod method, grpc::StatusCode code, double second
         ->Add({{"grpc_service", std::string(kGrpcServiceName)},
                {"grpc_method", std::string(ApiMethodName(method))},
                {"grpc_type", "unary"},
-               {"grpc_code", "Unknown"}})
+               {"grpc_code", std::string(api::CanonicalCodeLabel(c))}})
         .Increment();
   }
   grpc_seconds_[m]->Observe(seconds);
