@@ -12,7 +12,6 @@
 #include <vector>
 
 #include "radalign/core/bias_model.h"
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
@@ -126,25 +125,8 @@ MaybeError CheckParameters(std::string_view path,
   return std::nullopt;
 }
 
-// The paper's fit is the default; anything of the extended model takes the extended fit.
-bool WantsExtendedFit(const v1::FitOptions& o) {
-  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
-         o.loss() != v1::SQUARED || o.has_noise();
-}
-
-// The options under which the extended fit is the paper's (extended_fit.h): the three angles,
-// squared loss, no noise model, Nelder-Mead or the closed form.
-bool IsPaperFit(const v1::FitOptions& o) {
-  if (o.parameters_size() > 0) {
-    bool angle[3] = {false, false, false};
-    for (const int p : o.parameters()) {
-      if (p > v1::BETA_A) return false;
-      angle[p - v1::EPSILON] = true;
-    }
-    if (!(angle[0] && angle[1] && angle[2])) return false;
-  }
-  return o.solver() != v1::LEVENBERG_MARQUARDT && o.loss() == v1::SQUARED && !o.has_noise();
-}
+// Defined with the conversions below; core decides which options are the paper's.
+core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals = false);
 
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
   // Proto3 enums are open: an unknown number survives parsing and must be refused here.
@@ -178,7 +160,7 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
   }
   if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
   // The extended solvers scale their own steps; these two are in radians of the paper's angles.
-  if (!IsPaperFit(o)) {
+  if (!ToCore(o).IsPaperModel()) {
     for (const auto& [name, value] :
          {std::pair<std::string_view, double>{"initial_step_rad", o.initial_step_rad()},
           {"x_tolerance_rad", o.x_tolerance_rad()}}) {
@@ -234,30 +216,36 @@ bool SampleValid(const v1::Track& track, int k) {
 
 // Sample by sample, so the first bad sample is the one reported. The paths are built only for a
 // sample that fails SampleValid.
-MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
+// Sample k of a track: the first value that breaks the schema's rules, named by its field path.
+MaybeError CheckSampleValues(std::size_t index, const v1::Track& track, int k) {
   const std::string base = Indexed("tracks", index);
   const auto path = [&base](std::string_view column, int k) {
     return Indexed(Field(base, column), static_cast<std::size_t>(k));
   };
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
+  if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
+    return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +
+                                          Num(track.time_s(k - 1)) + "; times must not decrease");
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(path("range_m", k), track.range_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_b", k), track.sin_phi_b(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_h", k), track.sin_phi_h(k)));
+  const double u = track.sin_phi_b(k);
+  const double v = track.sin_phi_h(k);
+  if (u * u + v * v > 1.0) {
+    return Invalid(path("sin_phi_h", k), "sin_phi_b^2 + sin_phi_h^2 = " + Num(u * u + v * v) +
+                                             " > 1 (outside the biconic domain)");
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_north_m", k), track.ref_north_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_up_m", k), track.ref_up_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_east_m", k), track.ref_east_m(k)));
+  return std::nullopt;
+}
+
+MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
   for (int k = 0; k < track.time_s_size(); ++k) {
     if (SampleValid(track, k)) continue;
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
-    if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
-      return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +
-                                            Num(track.time_s(k - 1)) + "; times must not decrease");
-    }
-    RADALIGN_RETURN_IF_ERROR(CheckPositive(path("range_m", k), track.range_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_b", k), track.sin_phi_b(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_h", k), track.sin_phi_h(k)));
-    const double u = track.sin_phi_b(k);
-    const double v = track.sin_phi_h(k);
-    if (u * u + v * v > 1.0) {
-      return Invalid(path("sin_phi_h", k), "sin_phi_b^2 + sin_phi_h^2 = " + Num(u * u + v * v) +
-                                               " > 1 (outside the biconic domain)");
-    }
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_north_m", k), track.ref_north_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_up_m", k), track.ref_up_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_east_m", k), track.ref_east_m(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckSampleValues(index, track, k));
   }
   return std::nullopt;
 }
@@ -278,6 +266,26 @@ ErrorCode FromCore(core::StatusCode code) {
 }
 
 Error FromCore(const core::Status& status) { return {FromCore(status.code()), status.message()}; }
+
+// A core error about the request's samples: core gives the location, the schema's path is named
+// here (a bad value by the sample's own check, so its message is the validation's).
+Error FromCore(const core::Status& status, const v1::FitRequest& request) {
+  const std::optional<core::SampleLocation>& at = status.location();
+  if (!at || at->track >= static_cast<std::size_t>(request.tracks_size())) return FromCore(status);
+  const v1::Track& track = request.tracks(static_cast<int>(at->track));
+  const std::string base = Indexed("tracks", at->track);
+  if (at->field == core::SampleField::kLengths) return FromCore({status.code(), base + ": " + status.message()});
+  if (at->field == core::SampleField::kTime) {
+    const std::string path = at->sample ? Indexed(Field(base, "time_s"), *at->sample) : Field(base, "time_s");
+    return FromCore({status.code(), path + ": " + status.message()});
+  }
+  if (at->sample && *at->sample < static_cast<std::size_t>(track.time_s_size())) {
+    if (auto error = CheckSampleValues(at->track, track, static_cast<int>(*at->sample))) {
+      return *std::move(error);
+    }
+  }
+  return FromCore(status);
+}
 
 // Core reports errors as values; this only guards the boundary against allocation failures and
 // defects, so that no exception reaches a transport.
@@ -351,24 +359,22 @@ core::MeasurementNoise ToCore(const v1::NoiseModel& n) {
           .sigma_sin_phi_h = n.sigma_sin_phi_h()};
 }
 
-core::FitOptions ToCore(const v1::FitOptions& o) {
-  core::FitOptions out;  // its member defaults are the documented defaults of the zero fields
-  out.solver = ToCore(o.solver());
-  if (o.initial_step_rad() > 0.0) out.initial_step_rad = o.initial_step_rad();
-  if (o.x_tolerance_rad() > 0.0) out.x_tolerance_rad = o.x_tolerance_rad();
-  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
-  return out;
-}
-
-core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_residuals) {
-  core::ExtendedFitOptions out;  // member defaults are the documented defaults
+// The one core::FitOptions: its member defaults are the documented defaults of the zero fields.
+// The wire's step and tolerance are the paper's Nelder-Mead's; its evaluation budget bounds both
+// Nelder-Mead drivers.
+core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals) {
+  core::FitOptions out;
   for (const int p : o.parameters()) out.parameters.push_back(ToCore(v1::Parameter(p)));
   out.solver = ToCore(o.solver());
   out.loss = ToCore(o.loss());
   out.loss_scale = o.loss_scale();  // 0: picked from the data
   if (o.has_noise()) out.noise = ToCore(o.noise());
-  out.paper_fit = ToCore(o);  // when the set and options are the paper's, its fit runs
-  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  if (o.initial_step_rad() > 0.0) out.paper_initial_step_rad = o.initial_step_rad();
+  if (o.x_tolerance_rad() > 0.0) out.paper_x_tolerance_rad = o.x_tolerance_rad();
+  if (o.max_evaluations() > 0) {
+    out.paper_max_evaluations = static_cast<int>(o.max_evaluations());
+    out.max_evaluations = static_cast<int>(o.max_evaluations());
+  }
   out.include_residuals = include_residuals;
   return out;
 }
@@ -379,6 +385,7 @@ core::FitTrackColumns ColumnsOf(const v1::Track& t) {
     return std::span<const double>(c.data(), static_cast<std::size_t>(c.size()));
   };
   return {.target_id = t.target_id(),
+          .time_s = column(t.time_s()),
           .range_m = column(t.range_m()),
           .sin_phi_b = column(t.sin_phi_b()),
           .sin_phi_h = column(t.sin_phi_h()),
@@ -448,27 +455,10 @@ void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
   }
 }
 
-v1::FitResponse ToProto(const core::FitSummary& s) {
-  v1::FitResponse out;
-  ToProto(s.solution.bias, out.mutable_bias());
-  ToProto(s.bias_stddev, out.mutable_bias_stddev());
-  ToProto(s.corrected, out.mutable_corrected());
-  out.set_rms_before_m(s.rms_before_m);
-  out.set_rms_after_m(s.rms_after_m);
-  out.set_samples(static_cast<std::uint32_t>(s.samples));
-  out.set_evaluations(static_cast<std::uint32_t>(s.solution.evaluations));
-  out.set_termination(s.solution.termination);
-  out.set_message(s.message);
-  out.set_condition_number(s.solution.condition_number);
-  out.set_objective_m2(s.solution.objective_m2);
-  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
-  return out;
-}
-
-// The extended fit's summary; the paper's fields keep their meaning (the angles among the
-// estimates, zero for an angle that is held).
-v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
-                        const std::vector<core::FitTrack>& tracks) {
+// The one summary. The paper's fit without the extended report fills the paper's fields only;
+// with it, the paper's fields keep their meaning (the angles among the estimates, zero for an
+// angle that is held). `tracks` are the request's, for the outliers' stamps (extended only).
+v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks) {
   v1::FitResponse out;
   ToProto(core::AngleBias(s.value.head<3>()), out.mutable_bias());
   ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
@@ -477,11 +467,12 @@ v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
   out.set_rms_after_m(s.rms_after_m);
   out.set_samples(static_cast<std::uint32_t>(s.samples));
   out.set_evaluations(static_cast<std::uint32_t>(s.evaluations));
-  out.set_termination(s.termination);
+  out.set_termination(std::string(core::TerminationName(s.termination)));
   out.set_message(s.message);
   out.set_condition_number(s.condition_number);
   if (!s.measurement_space) out.set_objective_m2(s.cost_after);
   for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  if (!s.extended_report) return out;
   for (const core::Parameter p : s.parameters) {
     v1::Estimate* e = out.add_estimates();
     e->set_parameter(ToProto(p));
@@ -709,33 +700,29 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = CheckFitRequestShape(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
-    if (WantsExtendedFit(request.options())) {
+    const core::FitOptions options = ToCore(request.options(), request.include_residuals());
+    if (options.ReportsExtended()) {
       if (auto error = CheckFitRequestValues(request)) return *std::move(error);
       std::vector<core::FitTrack> tracks;
       tracks.reserve(request.tracks_size());
       for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
-      auto summary =
-          core::FitExtended(ToCore(request.nominal()), tracks,
-                            ToCoreExtended(request.options(), request.include_residuals()));
-      if (!summary.ok()) return FromCore(summary.status());
+      auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
+      if (!summary.ok()) return FromCore(summary.status(), request);
       return ToProto(*summary, tracks);
     }
     // The paper's fit reads the columns in place, no copy of the samples, and checks each sample's
-    // domain in the same pass; the samples are walked for the error's field path only when a
-    // check fails. A request with a bad sample gets the same error as from ValidateFitRequest.
+    // domain in the same pass; core names a bad sample by its location, and that sample alone is
+    // checked again for the field path. A request with a bad sample gets the same error as from
+    // ValidateFitRequest.
     if (!TimesValid(request)) {
       if (auto error = CheckFitRequestValues(request)) return *std::move(error);
     }
     std::vector<core::FitTrackColumns> tracks;
     tracks.reserve(request.tracks_size());
     for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
-    auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
-                                      request.include_residuals());
-    if (!summary.ok()) {
-      if (auto error = CheckFitRequestValues(request)) return *std::move(error);
-      return FromCore(summary.status());
-    }
-    return ToProto(*summary);
+    auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
+    if (!summary.ok()) return FromCore(summary.status(), request);
+    return ToProto(*summary, {});
   });
 }
 
@@ -789,8 +776,6 @@ Result<v1::SimulateResponse> Simulate(const v1::SimulateRequest& request,
       options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
     }
     options.fit = ToCore(request.fit());
-    if (WantsExtendedFit(request.fit()))
-      options.extended_fit = ToCoreExtended(request.fit(), false);
     options.threads = control.threads;
     options.cancel = control.cancel;
     options.progress = control.progress;

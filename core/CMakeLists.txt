@@ -1,7 +1,13 @@
 add_library(radalign_core
+  src/alignment_reduction.cc
+  src/cost_models.cc
   src/crlb.cc
-  src/extended_fit.cc
   src/fit.cc
+  src/fit_extended.cc
+  src/fit_paper.cc
+  src/fit_summary.cc
+  src/observability.cc
+  src/solvers.cc
   src/frames.cc
   src/monte_carlo.cc
   src/random.cc

@@ -7,7 +7,7 @@
 #include <thread>
 
 #include "radalign/core/crlb.h"
-#include "radalign/core/extended_fit.h"
+#include "radalign/core/fit.h"
 #include "radalign/core/random.h"
 
 namespace radalign::core {
@@ -157,7 +157,7 @@ StatusOr<std::vector<FullBias>> ExtendedFitErrors(const Scenario& scenario,
       const SmoothedTrack& track = options.source == TrackSource::kSmoothed ? smoothed : e.track;
       tracks.push_back(MakeFitTrack(i, track, e.first_measurement, series[i], count));
     }
-    StatusOr<ExtendedFitSummary> fit = FitExtended(scenario.nominal, tracks, *options.extended_fit);
+    StatusOr<FitSummary> fit = Fit(scenario.nominal, tracks, options.fit);
     if (!fit.ok()) return AtReportTime(report_time, fit.status());
     out.push_back((fit->value - truth).cwiseProduct(EstimatedMask(fit->parameters)));
   }
@@ -188,7 +188,7 @@ RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
   }
 
   StatusOr<std::vector<FullBias>> errors =
-      options.extended_fit ? ExtendedFitErrors(scenario, options, *series, estimates)
+      options.fit.ReportsExtended() ? ExtendedFitErrors(scenario, options, *series, estimates)
                            : PaperFitErrors(scenario, options, *series, estimates);
   if (!errors.ok()) {
     out.status = errors.status();
@@ -303,9 +303,8 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
     }
     result.rms_vs_time.push_back(point);
   }
-  if (options.extended_fit) {
-    StatusOr<std::vector<Parameter>> parameters =
-        CanonicalParameters(options.extended_fit->parameters);
+  if (options.fit.ReportsExtended()) {
+    StatusOr<std::vector<Parameter>> parameters = CanonicalParameters(options.fit.parameters);
     if (!parameters.ok()) return parameters.status();
     AddExtendedBound(scenario, *truth, *parameters, &result);
   } else {

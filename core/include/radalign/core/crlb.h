@@ -6,7 +6,7 @@
 // with J_k = d(R, u, v)_k / d theta (R does not depend on the angles). The bound is I^-1.
 //
 // The extended bound (FisherInformation, ExtendedCrlb) does the same for any subset of FullBias
-// with the measurement model of extended_fit.h: h_k = ((1 + k)|x| + dR, x[1]/|x|, x[2]/|x|),
+// with the measurement model of fit.h: h_k = ((1 + k)|x| + dR, x[1]/|x|, x[2]/|x|),
 // x = A(nominal + angles)(b(t_k - dt) - s), evaluated at the true parameters.
 #pragma once
 
@@ -16,7 +16,7 @@
 #include "radalign/core/bias_model.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
-#include "radalign/core/scenario.h"
+#include "radalign/core/measurement_noise.h"
 #include "radalign/core/status.h"
 
 namespace radalign::core {
@@ -40,11 +40,6 @@ class AngleFisherInformation {
 // d(R, u, v)/d theta for one reference point: rows R, u, v; columns d_eps, d_tau, d_beta_a.
 Mat3 BiconicAngleJacobian(const Mat3& a, const std::array<Mat3, 3>& da,
                           const Vec3& reference_site_m);
-
-// A matrix over estimated parameters: at most kParameterCount square, no heap.
-using ParameterMatrix =
-    Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kParameterCount, kParameterCount>;
-using ParameterVector = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kParameterCount, 1>;
 
 // The parameters in Parameter order; empty gives the paper's three. Refuses duplicates and values
 // outside the enum, naming them ("parameters[3]: EPSILON listed twice").
@@ -86,7 +81,7 @@ class FisherInformation {
 };
 
 // The bound for whole tracks: their time_s and reference_m (the radar samples are not read), with
-// the reference's velocity and acceleration taken as the fit takes them (extended_fit.h).
+// the reference's velocity and acceleration taken as the fit takes them (fit.h).
 StatusOr<ParameterUncertainty> ExtendedCrlb(const Orientation& nominal, const FullBias& truth,
                                             const std::vector<Parameter>& parameters,
                                             const std::vector<FitTrack>& tracks,

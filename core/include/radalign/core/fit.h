@@ -1,105 +1,100 @@
-// The alignment fit of (d_eps, d_tau, d_beta_a) (ALIGNMENT.md "Alignment fit"; paper 2.4, eq. 8).
+// The one fit of the radar's biases (ALIGNMENT.md "Alignment fit", "The extended bias model";
+// API.md "Extended model"; paper 2.4, eq. 8; issues 4 and 10): core::Fit.
 //
-// Given radar samples (R, u, v)_k in the radar's antenna frame and the reference site-frame
-// positions b_k at the same instants, minimise J(theta) = sum_k w_k |A^T(nominal + theta) a_k -
-// b_k|^2 with a_k = R_k p(u_k, v_k). eps_a is held at its nominal value.
+// theta is a FullBias (bias_model.h): the four angle biases, range bias dR and gain k, time bias dt
+// and site offset s. Any subset is estimated; the others are held at options.initial. Two spaces:
 //
-// One pass: the data enter only through S = sum w a a^T, E = sum w (W a - b) a^T and J_W = sum w |W
-// a - b|^2 about a reference rotation W. Expanding about W0 with D = A^T(theta) - W0 gives J = J0 +
-// 2 tr(D^T E0) + tr(D^T D S): O(1) per evaluation and free of the catastrophic cancellation of the
-// raw expansion. The data are reduced about the nominal A^T; the solvers re-expand about the
-// closed-form optimum.
+// Position space (no noise model; smoothed or raw input), per sample k of a track
+//   r_k(theta) = A^T(nominal + angles) ((R_k - dR) / (1 + k)) p(u_k, v_k) + s - b(t_k - dt)
+// in metres, site frame [north, up, east].
+//
+// Measurement space (options.noise set: maximum likelihood for raw plots), per sample
+//   y_k = b(t_k - dt) - s,  x_k = A(nominal + angles) y_k,
+//   h_k = ((1 + k)|x_k| + dR, x_k[1] / |x_k|, x_k[2] / |x_k|),
+//   e_k = diag(1/sigma_R, 1/sigma_u, 1/sigma_v) (z_k - h_k),   z_k = (R, u, v) measured,
+// unitless. With Gaussian noise, minimising sum |e_k|^2 is maximum likelihood and reaches the
+// extended CRLB (crlb.h) asymptotically.
+//
+// The reference as a function of time. The wire carries references sampled at the radar's stamps
+// only, so b(t_k - dt) = b_k - dt bdot_k + dt^2/2 bddot_k, with bdot_k and bddot_k from the
+// quadratic through sample k and its two neighbours (the first and last three samples at the ends).
+// This is exact for the straight-line targets of the scenario at any dt, and second order in dt
+// otherwise. It needs >= 3 samples per track with strictly increasing time_s whenever dt is
+// estimated or held non-zero.
+//
+// Loss. Per sample on the squared residual norm q = |r_k|^2 (or |e_k|^2): squared q; Huber
+// q <= c^2 ? q : 2c sqrt(q) - c^2; Cauchy c^2 log(1 + q/c^2). The weight of a sample is rho'(q):
+// Huber min(1, c/|r|), Cauchy 1 / (1 + q/c^2). The scale c is in metres (position space) or in
+// standard deviations (measurement space); loss_scale <= 0 picks it from the data: c = 2.5 x the
+// median residual norm at the start, fitted, then re-estimated once at that estimate and refitted
+// (for Gaussian residuals with sigma per component, the median of |r| is 1.54 sigma, so c = 3.8
+// sigma: 0.2% of clean samples lie beyond it). A sample whose final weight is below
+// outlier_weight (0.5: |r| > 2c for Huber, > c for Cauchy) is reported as an outlier. A track is
+// flagged, by target id, when most of its samples are outliers: a different target, or the
+// reference of another one. With the squared loss the same rule is applied for the report only,
+// with the Cauchy weights at the automatic scale.
+//
+// Solvers (Solver in fit_options.h), all minimising the same cost, one implementation each:
+// - kLevenbergMarquardt: analytic Jacobians, Marquardt's diagonal damping, normal equations by
+//   LDLT. A robust loss is handled inside LM (IRLS weights in the Gauss-Newton matrix, exact
+//   gradient of the robust cost).
+// - kNelderMead: NLopt LN_NELDERMEAD over the parameters scaled so that a unit step moves the RMS
+//   residual by about the starting RMS residual; restarted from its best point until it stops
+//   improving.
+// - kClosedForm: squared loss in position space only, for {EPSILON, TAU, BETA_A} (Wahba), plus
+//   RANGE_GAIN (Umeyama's scale), plus all three SITE_* (Kabsch with centroids); held parameters
+//   enter the moments. Other sets are refused with InvalidArgument.
+//
+// One pass. In position space with the squared loss, r_k = C(theta) z_k is linear in the
+// per-sample vector z_k = [W0 a_k - b_k; a_k; p_k; bdot_k; bddot_k; 1] (16 entries, W0 the
+// starting A^T), so the cost sum |r_k|^2 = tr(C Z C^T), its gradient and Gauss-Newton matrix
+// follow from the 16 x 16 moments Z = sum z_k z_k^T: every parameter set reduces to one pass over
+// the samples and O(1) per evaluation (the closed forms read the same moments). The reduction does
+// NOT hold for a robust loss (the weights depend on the residuals) or in measurement space (the
+// biconic map is nonlinear in the data): there every LM iteration and every Nelder-Mead evaluation
+// walks the samples.
+//
+// The paper's fit (FitOptions::IsPaperModel: parameters empty or {EPSILON, TAU, BETA_A}, squared
+// loss, no noise model, Nelder-Mead or closed form, initial zero) runs on the 3 x 3 reduction
+// (alignment_reduction.h) and gives its results exactly. With the parameters named, the
+// observability thresholds (on its normal matrix at the estimate, column-normalised) and the
+// outlier report (from its residuals) of this header apply to it as well; with them left empty,
+// the summary is the paper's alone (FitOptions::ReportsExtended).
+//
+// Observability. The Jacobian's columns are normalised to unit length (N~ = D N D with N = sum
+// J^T J at the start and D = diag(N)^-1/2, so that units do not matter) and the condition number
+// of N~ (the square of the scaled Jacobian's) decides: above refuse_condition (1e10) the set is
+// refused with FailedPrecondition naming the parameters of the near-null directions (for example
+// EPSILON_A with EPSILON, TAU and BETA_A: a fourth rotation); above warn_condition (1e4) it is
+// fitted with a warning that gives the condition number and the most dependent parameters. A
+// parameter with no effect at all (a zero column) is refused by name.
+//
+// Uncertainty. With a noise model: covariance = (sum w_k J_k^T J_k)^-1, the inverse Fisher
+// information at the estimate (whitened residuals). Without: sigma^2 (sum w_k J_k^T J_k)^-1 with
+// sigma^2 = sum w_k |r_k|^2 / (3 sum w_k - P), the Gauss-Newton covariance with the residual
+// variance (w_k = 1 for the squared loss).
+//
+// Reentrant: no shared state; Monte Carlo workers may call Fit concurrently.
 #pragma once
 
-#include <array>
-#include <cstdint>
 #include <span>
 #include <string>
 #include <string_view>
 #include <vector>
 
+#include "radalign/core/alignment_reduction.h"
+#include "radalign/core/bias_model.h"
+#include "radalign/core/fit_options.h"
+#include "radalign/core/fit_summary.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/status.h"
 
 namespace radalign::core {
 
-// Sufficient statistics of the samples about a reference rotation W (site <- antenna).
-struct AlignmentReduction {
-  Mat3 scatter = Mat3::Zero();      // S = sum w a a^T, m^2
-  Mat3 cross_error = Mat3::Zero();  // E = sum w (W a - b) a^T, m^2
-  double objective_m2 = 0.0;        // J_W = sum w |W a - b|^2
-  std::int64_t samples = 0;
-
-  void Add(const Vec3& antenna_m, const Vec3& reference_m, const Mat3& reference_rotation,
-           double weight = 1.0);
-  // The same for whole arrays (equal sizes, unit weights); cheaper per sample, since the sums
-  // stay in registers.
-  void Add(std::span<const Vec3> antenna_m, std::span<const Vec3> reference_m,
-           const Mat3& reference_rotation);
-  void Merge(const AlignmentReduction& other);  // both about the same W
-  // The same statistics about another rotation W2: E2 = E + (W2 - W) S, J2 likewise; no data pass.
-  AlignmentReduction About(const Mat3& from_rotation, const Mat3& to_rotation) const;
-};
-
-// J(theta) from a reduction about W0 (see the header comment).
-class ReducedObjective {
- public:
-  ReducedObjective(const Orientation& nominal, const AlignmentReduction& about_w0, const Mat3& w0);
-  double operator()(const AngleBias& theta) const;
-
- private:
-  Orientation nominal_;
-  AlignmentReduction reduction_;
-  Mat3 w0_;
-  Mat3 tilt_transpose_;  // A_eps_a^T: eps_a is not fitted
-  // cos and sin of the nominal eps, tau, beta_a, to add the angles of theta to.
-  std::array<Eigen::Vector2d, 3> nominal_cs_;
-};
-
-// kLevenbergMarquardt: Gauss-Newton steps with Marquardt's damping from the reduced statistics
-// (gradient 2 tr(dW_i^T (E + D S)), normal matrix tr(dW_i^T dW_j S)); also O(1) per iteration.
-enum class Solver { kNelderMead, kClosedForm, kLevenbergMarquardt };
-
-struct FitOptions {
-  Solver solver = Solver::kNelderMead;  // the paper's method
-  double initial_step_rad = 1e-3;  // Nelder-Mead initial simplex step, of the order of the bias
-  double x_tolerance_rad = 1e-11;  // Nelder-Mead stops when the simplex moves theta by less (abs)
-  double f_tolerance_rel = 1e-15;  // ... or J by less than this fraction of J
-  int max_evaluations = 20000;     // Nelder-Mead evaluation budget
-  double min_inverse_condition =
-      1e-12;  // refuse as degenerate when lambda_min / lambda_max is smaller
-};
-
-// The estimate from reduced statistics alone (what a Monte Carlo needs at each report time).
-struct FitSolution {
-  AngleBias bias = AngleBias::Zero();
-  Mat3 covariance = Mat3::Zero();     // Gauss-Newton: sigma^2 N^-1, sigma^2 = J / (3n - 3)
-  Mat3 normal_matrix = Mat3::Zero();  // N at the estimate, m^2 / rad^2
-  double condition_number = 0.0;      // of the Gauss-Newton normal matrix N
-  double objective_m2 = 0.0;          // J at the estimate
-  int evaluations = 0;                // objective evaluations (0 for the closed form)
-  std::string termination;  // XTOL_REACHED, FTOL_REACHED, MAXEVAL_REACHED, CLOSED_FORM, ...
-};
-
-// Needs >= 3 samples and a non-degenerate geometry; the reduction is about A^T(nominal).
-StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
-                                   const AlignmentReduction& about_nominal,
-                                   const FitOptions& options);
-
-// Wahba/SVD optimum of the rotation, as the biases relative to `nominal` wrapped to (-pi, pi].
-AngleBias ClosedFormBias(const Orientation& nominal, const AlignmentReduction& about_nominal);
-
-// Gauss-Newton normal matrix N_ij = tr(dA_i dA_j^T S) at nominal + theta.
-Mat3 NormalMatrix(const Orientation& nominal, const AngleBias& theta, const Mat3& scatter);
-
-// Angles (eps, tau, beta_a) whose A_beta A_tau A_eps equals G (spec's extraction formulas).
-Vec3 PlatformAnglesFromMatrix(const Mat3& g);
-double WrapAngle(double rad);  // to (-pi, pi]
-
 // One reference target's samples.
 struct FitTrack {
   std::string target_id;
-  std::vector<double> time_s;
+  std::vector<double> time_s;     // stamps; may be empty unless the time bias is in play
   std::vector<Biconic> radar;     // smoothed (or raw) radar estimates in its antenna frame
   std::vector<Vec3> reference_m;  // true site-frame positions at the same instants
 };
@@ -107,35 +102,19 @@ struct FitTrack {
 // The same samples as columns, as the API's messages carry them: a view of them, not a copy.
 struct FitTrackColumns {
   std::string_view target_id;
+  std::span<const double> time_s;                             // as FitTrack::time_s
   std::span<const double> range_m, sin_phi_b, sin_phi_h;      // radar, antenna frame
   std::span<const double> ref_north_m, ref_up_m, ref_east_m;  // reference, site frame
 };
 
-struct TrackResidual {
-  std::string target_id;
-  std::int64_t samples = 0;
-  double rms_before_m = 0.0;     // RMS of |A^T(nominal) a - b|
-  double rms_after_m = 0.0;      // RMS of |A^T(nominal + bias) a - b|
-  std::vector<Vec3> residual_m;  // per sample at the estimate [north, up, east]; on request
-};
-
-struct FitSummary {
-  FitSolution solution;
-  AngleBias bias_stddev = AngleBias::Zero();  // sqrt(diag(covariance))
-  Orientation corrected;                      // nominal + bias
-  double rms_before_m = 0.0;
-  double rms_after_m = 0.0;
-  std::int64_t samples = 0;
-  std::vector<TrackResidual> tracks;
-  std::string message;  // one human-readable line
-};
-
-// Validates the samples (finite, R > 0, u^2 + v^2 <= 1, equal lengths) and fits.
-StatusOr<FitSummary> FitAlignment(const Orientation& nominal, const std::vector<FitTrack>& tracks,
-                                  const FitOptions& options, bool include_residuals);
+// Preconditions, checked cheaply (the paper's route in its one pass): the options Validate(); every
+// sample finite with R > 0 and u^2 + v^2 <= 1; a track's columns of equal lengths; with the time
+// bias in play, >= 3 strictly increasing finite stamps per track. A sample that breaks one gives
+// kInvalidArgument with its SampleLocation (status.h) and a message without a path.
+StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrack> tracks,
+                         const FitOptions& options);
 // The same fit of the same samples read in place: the same answer, bit for bit.
-StatusOr<FitSummary> FitAlignment(const Orientation& nominal,
-                                  std::span<const FitTrackColumns> tracks,
-                                  const FitOptions& options, bool include_residuals);
+StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrackColumns> tracks,
+                         const FitOptions& options);
 
 }  // namespace radalign::core

@@ -8,7 +8,7 @@
 // T. For the paper's fit the reductions are prefix sums, so every report time costs one
 // O(1)-per-evaluation fit, except for the RTS smoother, which is re-run over [0, T] for each T.
 //
-// With extended_fit set, every run fits through FitExtended (extended_fit.h) instead, which walks
+// When fit.ReportsExtended() (fit_options.h), every run fits through core::Fit (fit.h) instead, which walks
 // the samples of [0, T] at each report time, and the result carries every estimated parameter's
 // RMS and mean error against the scenario's truth (TrueFullBias), its Cramer-Rao bound from the
 // extended Fisher information (crlb.h) of the clean, noiseless samples, and the efficiency.
@@ -21,7 +21,6 @@
 #include <vector>
 
 #include "radalign/core/bias_model.h"
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/scenario.h"
 #include "radalign/core/status.h"
@@ -42,9 +41,9 @@ struct MonteCarloOptions {
   std::vector<double> report_times_s;  // empty: the scenario's duration only
   TrackSource source = TrackSource::kFiltered;
   TrackerOptions tracker;  // its noise is overwritten by the scenario's
-  FitOptions fit;          // the paper's fit, when extended_fit is unset
-  // Set: the extended model's fit (any parameter set, solver, loss, noise model) in every run.
-  std::optional<ExtendedFitOptions> extended_fit;
+  // The fit of every run: the paper's on prefix sums unless fit.ReportsExtended(), else the
+  // extended model's (any parameter set, solver, loss, noise model) through core::Fit.
+  FitOptions fit;
   int threads = 0;                                    // 0: every core
   const std::atomic<bool>* cancel = nullptr;          // set to stop early (returns kCancelled)
   std::function<void(int done, int total)> progress;  // called from worker threads, serialised
@@ -61,12 +60,12 @@ struct ParameterStatistics {
 
 struct RmsPoint {
   double time_s = 0.0;
-  // The angles eps, tau, beta_a; with extended_fit, zero for an angle that is not estimated.
+  // The angles eps, tau, beta_a; with the extended fit, zero for an angle that is not estimated.
   AngleBias rms_error = AngleBias::Zero();    // sqrt(mean((estimate - true)^2)) over runs
   AngleBias mean_error = AngleBias::Zero();   // mean(estimate - true)
   AngleBias crlb_stddev = AngleBias::Zero();  // raw-measurement bound for the samples up to time_s
   std::int64_t samples = 0;                   // samples per run in the fit
-  // extended_fit only: every estimated parameter, in Parameter order.
+  // the extended fit only: every estimated parameter, in Parameter order.
   std::vector<ParameterStatistics> parameters;
 };
 

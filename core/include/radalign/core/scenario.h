@@ -19,6 +19,7 @@
 
 #include "radalign/core/bias_model.h"
 #include "radalign/core/frames.h"
+#include "radalign/core/measurement_noise.h"
 #include "radalign/core/random.h"
 #include "radalign/core/status.h"
 
@@ -27,12 +28,6 @@ namespace radalign::core {
 struct TargetMotion {
   Vec3 position_m = Vec3::Zero();    // site frame [north, up, east] at t = 0
   Vec3 velocity_mps = Vec3::Zero();  // site frame, constant
-};
-
-struct MeasurementNoise {
-  double sigma_range_m = 50.0;     // spec default
-  double sigma_sin_phi_b = 0.002;  // spec default
-  double sigma_sin_phi_h = 0.002;  // spec default
 };
 
 // How random targets are drawn (spec defaults: 35-75 km, azimuth within +-40 deg of beta_a,

@@ -1,7 +1,9 @@
-// Errors cross the core boundary as values. A Status carries a code and one human-readable line
-// that names the offending field or sample (for example "tracks[2].samples[17]: u^2 + v^2 > 1").
+// Errors cross the core boundary as values. A Status carries a code and one human-readable line;
+// when a sample breaks a precondition it carries where, as data (SampleLocation), and a plain
+// message without a path: the API layer names the field in its own schema.
 #pragma once
 
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <utility>
@@ -15,6 +17,25 @@ enum class StatusCode {
                         // geometry)
   kCancelled,           // stopped on request (Monte Carlo)
   kInternal,            // a numerical failure inside a solver
+};
+
+// The value of a track that broke a precondition. kLengths: the track's columns (or its stamps)
+// have different lengths.
+enum class SampleField { kLengths, kTime, kRange, kSinPhiB, kSinPhiH, kRefNorth, kRefUp, kRefEast };
+enum class SampleFault {
+  kLengthMismatch,   // kLengths
+  kNonFinite,        // NaN or infinite
+  kNotPositive,      // range <= 0
+  kOutsideDomain,    // sin_phi_b^2 + sin_phi_h^2 > 1 (reported on kSinPhiH)
+  kNotIncreasing,    // a stamp not after the previous one (the time bias is in play)
+  kTooFewStamps,     // the time bias needs >= 3 stamped samples per track
+};
+struct SampleLocation {
+  std::size_t track = 0;
+  std::optional<std::size_t> sample;  // none: the whole track (kLengths, kTooFewStamps)
+  SampleField field = SampleField::kLengths;
+  SampleFault fault = SampleFault::kNonFinite;
+  bool operator==(const SampleLocation&) const = default;
 };
 
 class Status {
@@ -31,14 +52,22 @@ class Status {
   }
   static Status Cancelled(std::string m) { return {StatusCode::kCancelled, std::move(m)}; }
   static Status Internal(std::string m) { return {StatusCode::kInternal, std::move(m)}; }
+  // kInvalidArgument for one sample (or track) of the input.
+  static Status InvalidSample(const SampleLocation& where, std::string m) {
+    Status s(StatusCode::kInvalidArgument, std::move(m));
+    s.location_ = where;
+    return s;
+  }
 
   bool ok() const { return code_ == StatusCode::kOk; }
   StatusCode code() const { return code_; }
   const std::string& message() const { return message_; }
+  const std::optional<SampleLocation>& location() const { return location_; }
 
  private:
   StatusCode code_ = StatusCode::kOk;
   std::string message_;
+  std::optional<SampleLocation> location_;
 };
 
 // A value or the reason there is none.

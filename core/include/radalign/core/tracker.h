@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "radalign/core/frames.h"
-#include "radalign/core/scenario.h"
+#include "radalign/core/measurement_noise.h"
 #include "radalign/core/status.h"
 
 namespace radalign::core {
