@@ -274,9 +274,11 @@ Error FromCore(const core::Status& status, const v1::FitRequest& request) {
   if (!at || at->track >= static_cast<std::size_t>(request.tracks_size())) return FromCore(status);
   const v1::Track& track = request.tracks(static_cast<int>(at->track));
   const std::string base = Indexed("tracks", at->track);
-  if (at->field == core::SampleField::kLengths) return FromCore({status.code(), base + ": " + status.message()});
+  if (at->field == core::SampleField::kLengths)
+    return FromCore({status.code(), base + ": " + status.message()});
   if (at->field == core::SampleField::kTime) {
-    const std::string path = at->sample ? Indexed(Field(base, "time_s"), *at->sample) : Field(base, "time_s");
+    const std::string path =
+        at->sample ? Indexed(Field(base, "time_s"), *at->sample) : Field(base, "time_s");
     return FromCore({status.code(), path + ": " + status.message()});
   }
   if (at->sample && *at->sample < static_cast<std::size_t>(track.time_s_size())) {

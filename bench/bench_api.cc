@@ -136,7 +136,7 @@ void BM_ApiFit(benchmark::State& state) {  // validate, convert, core, convert: 
   for (auto _ : state) benchmark::DoNotOptimize(api::Fit(r.message));
 }
 
-void BM_CoreFit(benchmark::State& state) {  // core::FitAlignment alone, on converted tracks
+void BM_CoreFit(benchmark::State& state) {  // core::Fit alone, on converted tracks
   const Request& r = Get(state.range(0));
   std::vector<core::FitTrack> tracks;
   for (const auto& t : r.message.tracks()) {
@@ -152,7 +152,7 @@ void BM_CoreFit(benchmark::State& state) {  // core::FitAlignment alone, on conv
   const auto& n = r.message.nominal();
   const core::Orientation nominal{n.epsilon_rad(), n.tau_rad(), n.beta_a_rad(), n.epsilon_a_rad()};
   for (auto _ : state) {
-    benchmark::DoNotOptimize(core::FitAlignment(nominal, tracks, core::FitOptions{}, false));
+    benchmark::DoNotOptimize(core::Fit(nominal, tracks, core::FitOptions{}));
   }
 }
 

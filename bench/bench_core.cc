@@ -100,7 +100,7 @@ benchmark::Counter PerSample(std::int64_t samples) {
       benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
 }
 
-// core::FitAlignment end to end: validation, the reduction pass, the solve and the residual pass.
+// core::Fit end to end: validation, the reduction pass, the solve and the residual pass.
 void BM_Fit(benchmark::State& state, core::Solver solver) {
   const FitData& data = Data(state.range(0));
   if (!CheckData(state, data)) return;
@@ -108,13 +108,13 @@ void BM_Fit(benchmark::State& state, core::Solver solver) {
   options.solver = solver;
   int evaluations = 0;
   for (auto _ : state) {
-    auto fit = core::FitAlignment(data.nominal, data.tracks, options, false);
+    auto fit = core::Fit(data.nominal, data.tracks, options);
     if (!fit.ok()) {
       state.SkipWithError(fit.status().message().c_str());
       return;
     }
-    evaluations = fit->solution.evaluations;
-    benchmark::DoNotOptimize(fit->solution.bias);
+    evaluations = fit->evaluations;
+    benchmark::DoNotOptimize(fit->bias());
   }
   state.counters["evaluations"] = evaluations;
   state.counters["samples"] = static_cast<double>(state.range(0));

@@ -1,6 +1,6 @@
-// Google Benchmark of the extended fit (core::FitExtended, extended_fit.h): time per fit for each
+// Google Benchmark of the extended fit (core::Fit, fit.h): time per fit for each
 // solver and representative parameter sets at 10^3 .. 10^6 samples, with the paper's fit
-// (core::FitAlignment, Nelder-Mead) as the baseline of the same run.
+// (core::Fit, Nelder-Mead) as the baseline of the same run.
 //
 // Data: the spec's defaults (nominal beta_a = 30 deg, eps_a = 15 deg, the paper's biases, 4
 // targets from DrawTargets(seed 1), 100 s, sigma_R = 50 m, sigma_u = sigma_v = 0.002) plus the
@@ -14,7 +14,6 @@
 #include <utility>
 #include <vector>
 
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
@@ -88,7 +87,7 @@ void BM_PaperFitAlignment(benchmark::State& state) {
   const Data& d = MakeData(state.range(0), false);
   const core::FitOptions options;  // Nelder-Mead
   for (auto _ : state) {
-    auto fit = core::FitAlignment(d.nominal, d.tracks, options, false);
+    auto fit = core::Fit(d.nominal, d.tracks, options);
     if (!fit.ok()) state.SkipWithError(fit.status().message().c_str());
     benchmark::DoNotOptimize(fit);
   }
@@ -97,7 +96,7 @@ void BM_PaperFitAlignment(benchmark::State& state) {
 
 void RunCase(benchmark::State& state, const Case& c) {
   const Data& d = MakeData(state.range(0), c.parameters.size() > 3);
-  core::ExtendedFitOptions o;
+  core::FitOptions o;
   o.parameters = c.parameters;
   o.solver = c.solver;
   o.loss = c.loss;
@@ -105,13 +104,13 @@ void RunCase(benchmark::State& state, const Case& c) {
   int evaluations = 0;
   std::string termination;
   for (auto _ : state) {
-    auto fit = core::FitExtended(d.nominal, d.tracks, o);
+    auto fit = core::Fit(d.nominal, d.tracks, o);
     if (!fit.ok()) {
       state.SkipWithError(fit.status().message().c_str());
       break;
     }
     evaluations = fit->evaluations;
-    termination = fit->termination;
+    termination = std::string(core::TerminationName(fit->termination));
     benchmark::DoNotOptimize(fit);
   }
   state.counters["evaluations"] = evaluations;

@@ -1,6 +1,6 @@
 // radalign_bench_fit_file FILE [--repetitions N]
 //
-// Times core::FitAlignment (Nelder-Mead, default FitOptions) on the request of one shared-vector
+// Times core::Fit (Nelder-Mead, default FitOptions) on the request of one shared-vector
 // file ({"request": FitRequest JSON, ...}; ../shared/vectors/README.md) and prints one JSON line:
 // {"median_s", "min_s", "bias_rad": [d_eps, d_tau, d_beta_a], "evaluations", ...}. Only the fit is
 // timed, not the file parse. bench/peer_scipy.py runs this program for its comparison.
@@ -58,7 +58,7 @@ int main(int argc, char** argv) {
   core::FitSummary summary;
   for (int r = 0; r < repetitions; ++r) {
     const auto start = std::chrono::steady_clock::now();
-    auto fit = core::FitAlignment(fit_case.nominal, fit_case.tracks, options, false);
+    auto fit = core::Fit(fit_case.nominal, fit_case.tracks, options);
     const auto stop = std::chrono::steady_clock::now();
     if (!fit.ok()) {
       std::fprintf(stderr, "radalign_bench_fit_file: %s\n", fit.status().message().c_str());
@@ -71,11 +71,12 @@ int main(int argc, char** argv) {
   const std::size_t n = seconds.size();
   const double median = n % 2 == 1 ? seconds[n / 2] : 0.5 * (seconds[n / 2 - 1] + seconds[n / 2]);
 
-  const core::AngleBias& bias = summary.solution.bias;
+  const core::AngleBias& bias = summary.bias();
   std::printf(
       "{\"median_s\": %.9g, \"min_s\": %.9g, \"repetitions\": %d, \"samples\": %lld, "
       "\"bias_rad\": [%.17g, %.17g, %.17g], \"evaluations\": %d, \"termination\": \"%s\"}\n",
       median, seconds.front(), repetitions, static_cast<long long>(summary.samples), bias[0],
-      bias[1], bias[2], summary.solution.evaluations, summary.solution.termination.c_str());
+      bias[1], bias[2], summary.evaluations,
+      std::string(core::TerminationName(summary.termination)).c_str());
   return 0;
 }

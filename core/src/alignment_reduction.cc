@@ -206,7 +206,6 @@ Vec3 PlatformAnglesFromMatrix(const Mat3& g) {
   return {epsilon, tau, beta};
 }
 
-
 AngleBias ClosedFormBias(const Orientation& nominal, const AlignmentReduction& about_nominal) {
   const Mat3 w_nominal = SiteToAntenna(nominal).transpose();
   // E = W S - M about W, so the attitude profile matrix M = sum w b a^T follows without a data
@@ -293,8 +292,10 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     // The one LM, from theta = 0 as Nelder-Mead, on the same expansion about W0.
     const internal::Columns cols(internal::PaperParameters());
     const internal::ReducedModel model(nominal, about_nominal.About(w_nominal, w0), w0, objective);
+    FitOptions lm = options;
+    lm.function_tolerance = options.paper_function_tolerance;
     const internal::Solution s =
-        internal::LevenbergMarquardt(model, cols, FullBias::Zero(), options, nullptr);
+        internal::LevenbergMarquardt(model, cols, FullBias::Zero(), lm, nullptr);
     out.bias = s.theta.head<3>();
     out.evaluations = s.evaluations;
     out.termination = s.termination;
@@ -302,11 +303,10 @@ StatusOr<FitSolution> SolveReduced(const Orientation& nominal,
     NelderMeadData data{&objective};
     std::vector<double> x(3, 0.0);  // start at the nominal angles, as the paper
     double f = 0.0;
-    const internal::NelderMeadSettings settings{
-        .initial_step = options.paper_initial_step_rad,
-        .x_tolerance = options.paper_x_tolerance_rad,
-        .f_tolerance_rel = options.paper_f_tolerance_rel,
-        .max_evaluations = options.paper_max_evaluations};
+    const internal::NelderMeadSettings settings{.initial_step = options.paper_initial_step_rad,
+                                                .x_tolerance = options.paper_x_tolerance_rad,
+                                                .f_tolerance_rel = options.paper_f_tolerance_rel,
+                                                .max_evaluations = options.paper_max_evaluations};
     // On ROUNDOFF_LIMITED, x holds the best point found.
     StatusOr<Termination> t = internal::RunNelderMead(NelderMeadObjective, &data, settings, &x, &f);
     if (!t.ok()) return t.status();

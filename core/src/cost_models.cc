@@ -79,7 +79,8 @@ Status CheckSample(const Biconic& b, const Vec3& reference_m, std::size_t i, std
     for (const auto& [field, value] : radar) {
       if (!std::isfinite(value)) return bad(field, SampleFault::kNonFinite, "non-finite value");
     }
-    if (b.range_m <= 0.0) return bad(SampleField::kRange, SampleFault::kNotPositive, "range_m must be > 0");
+    if (b.range_m <= 0.0)
+      return bad(SampleField::kRange, SampleFault::kNotPositive, "range_m must be > 0");
     return bad(SampleField::kSinPhiH, SampleFault::kOutsideDomain, "sin_phi_b^2 + sin_phi_h^2 > 1");
   }
   const std::pair<SampleField, double> reference[] = {{SampleField::kRefNorth, reference_m[0]},
@@ -115,13 +116,12 @@ Status CheckLengths(const FitTrack& t, std::size_t i) {
 // The stamps the time bias needs: >= 3, finite, strictly increasing.
 Status CheckStamps(const FitTrack& t, std::size_t i) {
   if (t.time_s.size() < 3) {
-    return Status::InvalidSample(
-        {.track = i,
-         .sample = std::nullopt,
-         .field = SampleField::kTime,
-         .fault = SampleFault::kTooFewStamps},
-        "the time bias needs >= 3 stamped samples per track (" + std::to_string(t.time_s.size()) +
-            " given)");
+    return Status::InvalidSample({.track = i,
+                                  .sample = std::nullopt,
+                                  .field = SampleField::kTime,
+                                  .fault = SampleFault::kTooFewStamps},
+                                 "the time bias needs >= 3 stamped samples per track (" +
+                                     std::to_string(t.time_s.size()) + " given)");
   }
   for (std::size_t k = 0; k < t.time_s.size(); ++k) {
     if (!std::isfinite(t.time_s[k])) {

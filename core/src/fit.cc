@@ -70,6 +70,7 @@ Status CheckSolvers(const FitOptions& o) {
   };
   for (const Status& s : {nonnegative("paper_f_tolerance_rel", o.paper_f_tolerance_rel),
                           nonnegative("function_tolerance", o.function_tolerance),
+                          nonnegative("paper_function_tolerance", o.paper_function_tolerance),
                           nonnegative("f_tolerance_rel", o.f_tolerance_rel)}) {
     if (!s.ok()) return s;
   }

@@ -138,8 +138,8 @@ std::vector<double> ReportResiduals(const Orientation& nominal, const Columns& c
       track_after += r1.squaredNorm();
       if (options.include_residuals) tr.residual_m.push_back(r1);
       if (measurement) {
-        track_before += PositionResidual(m_before, cols, p, t.radar[k].range_m, t.reference_m[k],
-                                         v, acc, nullptr)
+        track_before += PositionResidual(m_before, cols, p, t.radar[k].range_m, t.reference_m[k], v,
+                                         acc, nullptr)
                             .squaredNorm();
         const double e0 = m.samples->Residual(m_before, i, k, nullptr).squaredNorm();
         const double e1 = m.samples->Residual(m_after, i, k, nullptr).squaredNorm();
@@ -261,9 +261,8 @@ StatusOr<FitSummary> FitExtendedRoute(const Orientation& nominal, std::span<cons
   // (for the report only).
   const LossFunction report =
       options.loss == Loss::kSquared
-          ? LossFunction{Loss::kCauchy,
-                         AutomaticScale(norms, ScaleFloor(out.measurement_space,
-                                                          data.reference_rms_m))}
+          ? LossFunction{Loss::kCauchy, AutomaticScale(norms, ScaleFloor(out.measurement_space,
+                                                                         data.reference_rms_m))}
           : loss;
   ReportOutliers(norms, report, options, &out);
   const bool use_moments = m.moments && options.loss == Loss::kSquared;

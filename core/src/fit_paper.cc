@@ -26,15 +26,14 @@ Status CheckLengths(std::span<const FitTrack> tracks) {
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const FitTrack& t = tracks[i];
     if (t.reference_m.size() != t.radar.size()) {
-      return Status::InvalidSample(TrackLengths(i), std::to_string(t.radar.size()) +
-                                                        " radar samples but " +
-                                                        std::to_string(t.reference_m.size()) +
-                                                        " reference positions");
+      return Status::InvalidSample(
+          TrackLengths(i), std::to_string(t.radar.size()) + " radar samples but " +
+                               std::to_string(t.reference_m.size()) + " reference positions");
     }
     if (!t.time_s.empty() && t.time_s.size() != t.radar.size()) {
-      return Status::InvalidSample(TrackLengths(i), std::to_string(t.time_s.size()) +
-                                                        " times but " +
-                                                        std::to_string(t.radar.size()) + " samples");
+      return Status::InvalidSample(TrackLengths(i),
+                                   std::to_string(t.time_s.size()) + " times but " +
+                                       std::to_string(t.radar.size()) + " samples");
     }
   }
   return Status::Ok();
@@ -54,9 +53,9 @@ Status CheckColumnLengths(std::span<const FitTrackColumns> tracks) {
       }
     }
     if (!t.time_s.empty() && t.time_s.size() != n) {
-      return Status::InvalidSample(TrackLengths(i), std::to_string(t.time_s.size()) +
-                                                        " times but " + std::to_string(n) +
-                                                        " samples");
+      return Status::InvalidSample(
+          TrackLengths(i),
+          std::to_string(t.time_s.size()) + " times but " + std::to_string(n) + " samples");
     }
   }
   return Status::Ok();

@@ -6,8 +6,8 @@
 #include <span>
 
 #include "bias_model_internal.h"
-#include "reduction_internal.h"
 #include "radalign/core/fit.h"
+#include "reduction_internal.h"
 
 namespace radalign::core::internal {
 

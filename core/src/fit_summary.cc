@@ -1,9 +1,10 @@
+#include "radalign/core/fit_summary.h"
+
 #include <algorithm>
 #include <cmath>
 #include <string_view>
 
 #include "fit_report.h"
-#include "radalign/core/fit_summary.h"
 
 namespace radalign::core {
 

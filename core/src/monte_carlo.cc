@@ -189,7 +189,7 @@ RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
 
   StatusOr<std::vector<FullBias>> errors =
       options.fit.ReportsExtended() ? ExtendedFitErrors(scenario, options, *series, estimates)
-                           : PaperFitErrors(scenario, options, *series, estimates);
+                                    : PaperFitErrors(scenario, options, *series, estimates);
   if (!errors.ok()) {
     out.status = errors.status();
     return out;

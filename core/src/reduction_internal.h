@@ -27,8 +27,7 @@ inline Vec3 ReferenceAt(const FitTrackColumns& t, std::size_t k) {
 // S, E and J of a track about w, in one pass that also checks every sample (branch-free); false
 // if one is outside the domain (the sums are then void).
 bool ReduceTrack(const FitTrack& t, const Mat3& reference_rotation, AlignmentReduction* out);
-bool ReduceTrack(const FitTrackColumns& t, const Mat3& reference_rotation,
-                 AlignmentReduction* out);
+bool ReduceTrack(const FitTrackColumns& t, const Mat3& reference_rotation, AlignmentReduction* out);
 
 // J about `to` from the reduction about `from`, or std::nullopt when the re-expansion would lose
 // too many digits (see its definition).

@@ -14,7 +14,6 @@ void AddStep(const Columns& cols, const ParameterVector& step, FullBias* theta) 
   for (int j = 0; j < cols.count; ++j) (*theta)[Index(cols.list[j])] += step[j];
 }
 
-
 Termination NloptTermination(nlopt::result r) {
   switch (r) {
     case nlopt::SUCCESS:
@@ -52,7 +51,6 @@ double NelderMeadObjective(const std::vector<double>& x, std::vector<double>& /*
   }
   return d->model->Cost(theta);
 }
-
 
 }  // namespace
 

@@ -17,7 +17,6 @@
 #include "common/tolerances.h"
 #include "common/vectors.h"
 #include "radalign/core/bias_model.h"
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
@@ -457,13 +456,13 @@ void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions&
   const auto api_result = Fit(request);
   ASSERT_TRUE(api_result.ok()) << api_result.error().message;
   const auto core_result =
-      core::FitAlignment(kNominal, SyntheticTracks(), core_options, request.include_residuals());
+      testing::FitWith(kNominal, SyntheticTracks(), core_options, request.include_residuals());
   ASSERT_TRUE(core_result.ok()) << core_result.status().message();
   const v1::FitResponse& r = *api_result;
   const core::FitSummary& s = *core_result;
 
-  ExpectSameBias(r.bias(), s.solution.bias, "bias");
-  ExpectSameBias(r.bias_stddev(), s.bias_stddev, "bias_stddev");
+  ExpectSameBias(r.bias(), s.bias(), "bias");
+  ExpectSameBias(r.bias_stddev(), s.bias_stddev(), "bias_stddev");
   EXPECT_EQ(r.corrected().epsilon_rad(), s.corrected.epsilon_rad);
   EXPECT_EQ(r.corrected().tau_rad(), s.corrected.tau_rad);
   EXPECT_EQ(r.corrected().beta_a_rad(), s.corrected.beta_a_rad);
@@ -471,11 +470,11 @@ void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions&
   EXPECT_EQ(r.rms_before_m(), s.rms_before_m);
   EXPECT_EQ(r.rms_after_m(), s.rms_after_m);
   EXPECT_EQ(static_cast<std::int64_t>(r.samples()), s.samples);
-  EXPECT_EQ(r.evaluations(), static_cast<std::uint32_t>(s.solution.evaluations));
-  EXPECT_EQ(r.termination(), s.solution.termination);
+  EXPECT_EQ(r.evaluations(), static_cast<std::uint32_t>(s.evaluations));
+  EXPECT_EQ(r.termination(), core::TerminationName(s.termination));
   EXPECT_EQ(r.message(), s.message);
-  EXPECT_EQ(r.condition_number(), s.solution.condition_number);
-  EXPECT_EQ(r.objective_m2(), s.solution.objective_m2);
+  EXPECT_EQ(r.condition_number(), s.condition_number);
+  EXPECT_EQ(r.objective_m2(), s.cost_after);
   ASSERT_EQ(r.tracks_size(), static_cast<int>(s.tracks.size()));
   for (int i = 0; i < r.tracks_size(); ++i) {
     const auto& rt = r.tracks(i);
@@ -513,9 +512,9 @@ TEST(ApiConversion, FitOptionsReachCore) {
   request.mutable_options()->set_x_tolerance_rad(1e-9);
   request.mutable_options()->set_max_evaluations(25);
   core::FitOptions expected;
-  expected.initial_step_rad = 2e-3;
-  expected.x_tolerance_rad = 1e-9;
-  expected.max_evaluations = 25;
+  expected.paper_initial_step_rad = 2e-3;
+  expected.paper_x_tolerance_rad = 1e-9;
+  expected.paper_max_evaluations = 25;
   ExpectFitMatchesCore(request, expected);
   const auto response = Fit(request);
   ASSERT_TRUE(response.ok());
@@ -584,8 +583,8 @@ v1::FitRequest ExtendedRequest(const std::vector<core::FitTrack>& tracks) {
   return r;
 }
 
-core::ExtendedFitOptions CoreOptionsOf(const v1::FitRequest& r) {
-  core::ExtendedFitOptions o;
+core::FitOptions CoreOptionsOf(const v1::FitRequest& r) {
+  core::FitOptions o;
   for (const int p : r.options().parameters()) o.parameters.push_back(core::Parameter(p - 1));
   o.solver = core::Solver::kLevenbergMarquardt;
   o.loss = r.options().loss() == v1::CAUCHY  ? core::Loss::kCauchy
@@ -602,9 +601,9 @@ TEST(ApiExtended, FitMatchesCore) {
   v1::FitRequest request = ExtendedRequest(tracks);
   const auto response = Fit(request);
   ASSERT_TRUE(response.ok()) << response.error().message;
-  const auto core_result = core::FitExtended(kNominal, tracks, CoreOptionsOf(request));
+  const auto core_result = core::Fit(kNominal, tracks, CoreOptionsOf(request));
   ASSERT_TRUE(core_result.ok()) << core_result.status().message();
-  const core::ExtendedFitSummary& s = *core_result;
+  const core::FitSummary& s = *core_result;
 
   const v1::Parameter order[] = {v1::EPSILON, v1::TAU, v1::BETA_A, v1::RANGE_BIAS, v1::RANGE_GAIN};
   ASSERT_EQ(response->estimates_size(), 5);
@@ -627,7 +626,7 @@ TEST(ApiExtended, FitMatchesCore) {
   EXPECT_EQ(response->bias_stddev().beta_a_rad(), s.stddev[2]);
   EXPECT_EQ(response->corrected().beta_a_rad(), s.corrected.beta_a_rad);
   EXPECT_EQ(response->samples(), 800u);
-  EXPECT_EQ(response->termination(), s.termination);
+  EXPECT_EQ(response->termination(), core::TerminationName(s.termination));
   EXPECT_EQ(response->message(), s.message);
   EXPECT_EQ(response->condition_number(), s.condition_number);
   EXPECT_EQ(response->rms_normalised_after(), s.rms_normalised_after);
@@ -716,12 +715,12 @@ TEST(ApiExtended, SimulateReportsEveryEstimatedParameter) {
   options.runs = 3;
   options.report_times_s = {5.0, 10.0};
   options.source = core::TrackSource::kRaw;
-  core::ExtendedFitOptions fit;
+  core::FitOptions fit;
   fit.parameters = {core::Parameter::kTau, core::Parameter::kBetaA, core::Parameter::kEpsilon,
                     core::Parameter::kRangeBias};
   fit.solver = core::Solver::kLevenbergMarquardt;
   fit.noise = kPaperNoise;
-  options.extended_fit = fit;
+  options.fit = fit;
   const auto expected = core::RunMonteCarlo(scenario, options);
   ASSERT_TRUE(expected.ok()) << expected.status().message();
 

@@ -16,6 +16,14 @@
 
 namespace radalign::testing {
 
+// core::Fit with FitOptions::include_residuals set, as the tests call it (rows or column views).
+template <class Tracks>
+core::StatusOr<core::FitSummary> FitWith(const core::Orientation& nominal, const Tracks& tracks,
+                                         core::FitOptions options, bool include_residuals) {
+  options.include_residuals = include_residuals;
+  return core::Fit(nominal, tracks, options);
+}
+
 #ifdef RADALIGN_VECTORS_DIR
 inline std::string VectorPath(const std::string& name) {
   return std::string(RADALIGN_VECTORS_DIR) + "/" + name;

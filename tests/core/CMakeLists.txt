@@ -1,6 +1,7 @@
 radalign_add_test(frames_test frames_test.cc)
 radalign_add_test(scenario_test scenario_test.cc)
 radalign_add_test(fit_test fit_test.cc)
+radalign_add_test(fit_options_test fit_options_test.cc)
 radalign_add_test(crlb_test crlb_test.cc)
 radalign_add_test(extended_fit_test extended_fit_test.cc)
 target_link_libraries(extended_fit_test PRIVATE Threads::Threads)

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "radalign/core/bias_model.h"
-#include "radalign/core/extended_fit.h"
+#include "radalign/core/fit.h"
 #include "radalign/core/monte_carlo.h"
 #include "radalign/core/scenario.h"
 
@@ -61,11 +61,11 @@ MonteCarloOptions MaximumLikelihood(std::vector<Parameter> parameters, int runs,
   o.runs = runs;
   o.seed = seed;
   o.source = TrackSource::kRaw;
-  ExtendedFitOptions fit;
+  FitOptions fit;
   fit.parameters = std::move(parameters);
   fit.solver = Solver::kLevenbergMarquardt;
   fit.noise = kNoise;
-  o.extended_fit = fit;
+  o.fit = fit;
   return o;
 }
 
@@ -148,7 +148,7 @@ TEST(Robustness, RobustLossesSurviveWrongAssociations) {
   for (const Case& c : cases) {
     SCOPED_TRACE(c.name);
     MonteCarloOptions o = MaximumLikelihood({}, kRobustRuns, kRobustSeed);
-    o.extended_fit->loss = c.loss;  // scale 0: picked from the data
+    o.fit.loss = c.loss;  // scale 0: picked from the data
     const auto r = RunMonteCarlo(s, o);
     ASSERT_TRUE(r.ok()) << r.status().message();
     const RmsPoint& point = r->rms_vs_time.back();

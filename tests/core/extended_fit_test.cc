@@ -1,5 +1,3 @@
-#include "radalign/core/extended_fit.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -9,6 +7,7 @@
 
 #include "common/vectors.h"
 #include "radalign/core/crlb.h"
+#include "radalign/core/fit.h"
 #include "radalign/core/random.h"
 #include "radalign/core/scenario.h"
 
@@ -101,8 +100,8 @@ std::vector<TargetMotion> PaperTargets(std::uint64_t seed, double duration_s = 1
   return t;
 }
 
-ExtendedFitOptions Options(std::vector<Parameter> set, Solver solver) {
-  ExtendedFitOptions o;
+FitOptions Options(std::vector<Parameter> set, Solver solver) {
+  FitOptions o;
   o.parameters = std::move(set);
   o.solver = solver;
   return o;
@@ -120,7 +119,7 @@ const char* SolverName(Solver s) {
 }
 
 // Every estimated parameter within `rel` of its (non-zero) true value.
-void ExpectRecovered(const ExtendedFitSummary& fit, const FullBias& truth, double rel,
+void ExpectRecovered(const FitSummary& fit, const FullBias& truth, double rel,
                      const std::string& what) {
   for (const Parameter p : fit.parameters) {
     const double want = truth[Index(p)];
@@ -165,7 +164,7 @@ TEST(ExtendedFit, NoiselessRecoveryOfEverySetByEverySolverInPositionSpace) {
     const Synthetic d = MakeData(truth, targets, 30.0, 10.0, nullptr);
     for (Solver s : {Solver::kLevenbergMarquardt, Solver::kNelderMead, Solver::kClosedForm}) {
       if (s == Solver::kClosedForm && !ClosedFormApplies(set)) continue;
-      const auto fit = FitExtended(kNominal, d.tracks, Options(set, s));
+      const auto fit = Fit(kNominal, d.tracks, Options(set, s));
       ASSERT_TRUE(fit.ok()) << SetName(set) << SolverName(s) << ": " << fit.status().message();
       ExpectRecovered(*fit, truth, kNoiselessRelTol, SetName(set) + SolverName(s));
       EXPECT_LT(fit->rms_after_m, 1e-5) << fit->message;
@@ -180,9 +179,9 @@ TEST(ExtendedFit, NoiselessRecoveryOfEverySetInMeasurementSpace) {
     const FullBias truth = Restrict(PaperTruth(), set);
     const Synthetic d = MakeData(truth, targets, 20.0, 5.0, nullptr);
     for (Solver s : {Solver::kLevenbergMarquardt, Solver::kNelderMead}) {
-      ExtendedFitOptions o = Options(set, s);
+      FitOptions o = Options(set, s);
       o.noise = MeasurementNoise{};
-      const auto fit = FitExtended(kNominal, d.tracks, o);
+      const auto fit = Fit(kNominal, d.tracks, o);
       ASSERT_TRUE(fit.ok()) << SetName(set) << SolverName(s) << ": " << fit.status().message();
       ExpectRecovered(*fit, truth, kNoiselessRelTol, SetName(set) + SolverName(s) + " ML");
       EXPECT_LT(fit->rms_normalised_after, 1e-6) << fit->message;
@@ -190,18 +189,25 @@ TEST(ExtendedFit, NoiselessRecoveryOfEverySetInMeasurementSpace) {
   }
 }
 
-// The paper's reduced fit with LM (fit.h) reaches the closed-form optimum of the shared vector.
+// The paper's reduced fit with the one LM (SolveReduced, alignment_reduction.h) reaches the
+// closed-form optimum of the shared vector.
 TEST(ExtendedFit, ReducedLevenbergMarquardtReachesTheClosedForm) {
   const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
-  FitOptions lm, cf;
+  AlignmentReduction reduction;
+  const Mat3 w_nominal = SiteToAntenna(c.nominal).transpose();
+  for (const FitTrack& t : c.tracks) {
+    for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      reduction.Add(BiconicToAntenna(t.radar[k]), t.reference_m[k], w_nominal);
+    }
+  }
+  FitOptions lm;
   lm.solver = Solver::kLevenbergMarquardt;
-  cf.solver = Solver::kClosedForm;
-  const auto a = FitAlignment(c.nominal, c.tracks, lm, false);
-  const auto b = FitAlignment(c.nominal, c.tracks, cf, false);
-  ASSERT_TRUE(a.ok() && b.ok());
-  EXPECT_LT((a->solution.bias - b->solution.bias).cwiseAbs().maxCoeff() * kArcsecPerRad, 1e-6)
-      << a->message;
-  EXPECT_GT(a->solution.evaluations, 1);
+  const auto a = SolveReduced(c.nominal, reduction, lm);
+  ASSERT_TRUE(a.ok());
+  const AngleBias b = ClosedFormBias(c.nominal, reduction);
+  EXPECT_LT((a->bias - b).cwiseAbs().maxCoeff() * kArcsecPerRad, 1e-6)
+      << TerminationName(a->termination);
+  EXPECT_GT(a->evaluations, 1);
 }
 
 // --- the paper's route ---
@@ -211,21 +217,21 @@ TEST(ExtendedFit, DefaultIsThePapersFitExactly) {
   for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
     FitOptions paper;
     paper.solver = s;
-    const auto want = FitAlignment(c.nominal, c.tracks, paper, true);
-    ExtendedFitOptions o;  // parameters empty: the paper's three
+    const auto want = testing::FitWith(c.nominal, c.tracks, paper, true);
+    FitOptions o;  // parameters empty: the paper's three
     o.solver = s;
     o.include_residuals = true;
-    const auto got = FitExtended(c.nominal, c.tracks, o);
+    const auto got = Fit(c.nominal, c.tracks, o);
     ASSERT_TRUE(want.ok() && got.ok());
     for (int i = 0; i < 3; ++i) {
-      EXPECT_EQ(got->value[i], want->solution.bias[i]) << SolverName(s);
-      EXPECT_EQ(got->stddev[i], want->bias_stddev[i]);
+      EXPECT_EQ(got->value[i], want->bias()[i]) << SolverName(s);
+      EXPECT_EQ(got->stddev[i], want->bias_stddev()[i]);
     }
     EXPECT_TRUE(got->value.tail<7>().isZero(0.0));
     EXPECT_EQ(got->rms_before_m, want->rms_before_m);
     EXPECT_EQ(got->rms_after_m, want->rms_after_m);
-    EXPECT_EQ(got->evaluations, want->solution.evaluations);
-    EXPECT_EQ(got->termination, want->solution.termination);
+    EXPECT_EQ(got->evaluations, want->evaluations);
+    EXPECT_EQ(got->termination, want->termination);
     ASSERT_EQ(got->tracks.size(), want->tracks.size());
     EXPECT_EQ(got->tracks[1].residual_m, want->tracks[1].residual_m);
     EXPECT_EQ(got->parameters, (std::vector<Parameter>{P::kEpsilon, P::kTau, P::kBetaA}));
@@ -426,9 +432,9 @@ TEST(ExtendedFitRefusal, AFourthRotationIsRefusedNamingTheAngles) {
   const Synthetic d = MakeData(truth, PaperTargets(1, 20.0), 20.0, 10.0, nullptr);
   for (Solver s : {Solver::kLevenbergMarquardt, Solver::kNelderMead}) {
     for (bool ml : {false, true}) {
-      ExtendedFitOptions o = Options({P::kEpsilonA, P::kEpsilon, P::kBetaA, P::kTau}, s);
+      FitOptions o = Options({P::kEpsilonA, P::kEpsilon, P::kBetaA, P::kTau}, s);
       if (ml) o.noise = MeasurementNoise{};
-      const auto fit = FitExtended(kNominal, d.tracks, o);
+      const auto fit = Fit(kNominal, d.tracks, o);
       ASSERT_FALSE(fit.ok());
       EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
       const std::string& m = fit.status().message();
@@ -445,8 +451,8 @@ TEST(ExtendedFitRefusal, AParameterWithoutEffectIsRefusedByName) {
   std::vector<TargetMotion> targets = PaperTargets(1, 20.0);
   for (TargetMotion& t : targets) t.velocity_mps.setZero();
   const Synthetic d = MakeData(FullBias::Zero(), targets, 20.0, 10.0, nullptr);
-  const auto fit = FitExtended(kNominal, d.tracks,
-                               Options({P::kEpsilon, P::kTimeBias}, Solver::kLevenbergMarquardt));
+  const auto fit =
+      Fit(kNominal, d.tracks, Options({P::kEpsilon, P::kTimeBias}, Solver::kLevenbergMarquardt));
   ASSERT_FALSE(fit.ok());
   EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(fit.status().message().find("TIME_BIAS is not observable"), std::string::npos)
@@ -456,57 +462,63 @@ TEST(ExtendedFitRefusal, AParameterWithoutEffectIsRefusedByName) {
 TEST(ExtendedFitRefusal, BadOptionsAndInputsNameTheField) {
   const Synthetic d = MakeData(FullBias::Zero(), PaperTargets(1, 10.0), 10.0, 10.0, nullptr);
   struct Case {
-    std::function<void(ExtendedFitOptions&, std::vector<FitTrack>&)> spoil;
+    std::function<void(FitOptions&, std::vector<FitTrack>&)> spoil;
     StatusCode code;
     std::string expect;
+    std::optional<SampleLocation> where = std::nullopt;  // a bad sample's, as data
   };
   const std::vector<Case> cases = {
-      {[](ExtendedFitOptions& o, auto&) {
+      {[](FitOptions& o, auto&) {
          o.parameters = {P::kTau, P::kBetaA, P::kTau};
        },
        StatusCode::kInvalidArgument, "parameters[2]: TAU listed twice"},
-      {[](ExtendedFitOptions& o, auto&) { o.parameters = {static_cast<Parameter>(12)}; },
+      {[](FitOptions& o, auto&) { o.parameters = {static_cast<Parameter>(12)}; },
        StatusCode::kInvalidArgument, "parameters[0]: unknown parameter 12"},
-      {[](ExtendedFitOptions& o, auto&) {
+      {[](FitOptions& o, auto&) {
          o.parameters = {P::kEpsilon, P::kTau, P::kBetaA, P::kRangeBias};
          o.solver = Solver::kClosedForm;
        },
        StatusCode::kInvalidArgument, "closed form applies to"},
-      {[](ExtendedFitOptions& o, auto&) {
+      {[](FitOptions& o, auto&) {
          o.parameters = {P::kEpsilon, P::kTau, P::kBetaA};
          o.solver = Solver::kClosedForm;
          o.loss = Loss::kHuber;
        },
        StatusCode::kInvalidArgument, "closed form needs the squared loss"},
-      {[](ExtendedFitOptions& o, auto&) {
+      {[](FitOptions& o, auto&) {
          o.noise = MeasurementNoise{0.0, 0.002, 0.002};
        },
        StatusCode::kInvalidArgument, "noise.sigma_range_m: must be > 0"},
-      {[](ExtendedFitOptions& o, auto&) { o.initial[Index(P::kRangeGain)] = -1.0; },
+      {[](FitOptions& o, auto&) { o.initial[Index(P::kRangeGain)] = -1.0; },
        StatusCode::kInvalidArgument, "RANGE_GAIN must be > -1"},
-      {[](ExtendedFitOptions& o, auto& t) {
+      {[](FitOptions& o, auto& t) {
          o.parameters = {P::kEpsilon, P::kTimeBias};
          t[1].time_s[5] = t[1].time_s[4];
        },
-       StatusCode::kInvalidArgument, "tracks[1].time_s[5]: not after the previous stamp"},
-      {[](ExtendedFitOptions& o, auto& t) {
+       StatusCode::kInvalidArgument, "not after the previous stamp",
+       SampleLocation{1, 5, SampleField::kTime, SampleFault::kNotIncreasing}},
+      {[](FitOptions& o, auto& t) {
          o.parameters = {P::kEpsilon, P::kTimeBias};
          t[2].time_s.clear();
        },
-       StatusCode::kInvalidArgument, "tracks[2].time_s: the time bias needs >= 3"},
-      {[](ExtendedFitOptions&, auto& t) { t[3].radar[7].sin_phi_b = 2.0; },
-       StatusCode::kInvalidArgument, "tracks[3].samples[7]: sin_phi_b^2 + sin_phi_h^2 > 1"},
-      {[](ExtendedFitOptions&, auto& t) { t.clear(); }, StatusCode::kInvalidArgument, "no samples"},
+       StatusCode::kInvalidArgument, "the time bias needs >= 3",
+       SampleLocation{2, std::nullopt, SampleField::kTime, SampleFault::kTooFewStamps}},
+      {[](FitOptions&, auto& t) { t[3].radar[7].sin_phi_b = 2.0; }, StatusCode::kInvalidArgument,
+       "sin_phi_b^2 + sin_phi_h^2 > 1",
+       SampleLocation{3, 7, SampleField::kSinPhiH, SampleFault::kOutsideDomain}},
+      {[](FitOptions&, auto& t) { t.clear(); }, StatusCode::kInvalidArgument, "no samples"},
   };
   for (const Case& c : cases) {
-    ExtendedFitOptions o =
+    FitOptions o =
         Options({P::kEpsilon, P::kTau, P::kBetaA, P::kRangeBias}, Solver::kLevenbergMarquardt);
     std::vector<FitTrack> tracks = d.tracks;
     c.spoil(o, tracks);
-    const auto fit = FitExtended(kNominal, tracks, o);
+    const auto fit = Fit(kNominal, tracks, o);
     ASSERT_FALSE(fit.ok()) << c.expect;
     EXPECT_EQ(fit.status().code(), c.code) << fit.status().message();
     EXPECT_NE(fit.status().message().find(c.expect), std::string::npos) << fit.status().message();
+    EXPECT_EQ(fit.status().location(), c.where) << c.expect;
+    EXPECT_EQ(fit.status().message().find("tracks["), std::string::npos) << "core names no path";
   }
 }
 
@@ -523,17 +535,17 @@ TEST(ExtendedFitWarning, SiteOffsetInANarrowFarSectorIsFittedWithAWarning) {
                                       P::kSiteNorth, P::kSiteUp, P::kSiteEast};
   const FullBias truth = Restrict(PaperTruth(), set);
   const Synthetic d = MakeData(truth, targets, 10.0, 10.0, nullptr);
-  const auto fit = FitExtended(kNominal, d.tracks, Options(set, Solver::kLevenbergMarquardt));
+  const auto fit = Fit(kNominal, d.tracks, Options(set, Solver::kLevenbergMarquardt));
   ASSERT_TRUE(fit.ok()) << fit.status().message();
   std::printf("narrow: %s\n", fit->warnings.empty() ? "" : fit->warnings[0].c_str());
   ASSERT_EQ(fit->warnings.size(), 1u);
   EXPECT_NE(fit->warnings[0].find("weakly observable: condition number"), std::string::npos)
       << fit->warnings[0];
-  EXPECT_GT(fit->condition_number, ExtendedFitOptions{}.warn_condition);
+  EXPECT_GT(fit->condition_number, FitOptions{}.warn_condition);
   ExpectRecovered(*fit, truth, 1e-4, "narrow sector");  // noiseless: still recovered
   // The same set over the paper's wide sector is well observable.
   const Synthetic wide = MakeData(truth, PaperTargets(5, 30.0), 30.0, 10.0, nullptr);
-  const auto ok = FitExtended(kNominal, wide.tracks, Options(set, Solver::kLevenbergMarquardt));
+  const auto ok = Fit(kNominal, wide.tracks, Options(set, Solver::kLevenbergMarquardt));
   ASSERT_TRUE(ok.ok());
   EXPECT_TRUE(ok->warnings.empty());
   std::printf("condition: narrow sector %.3g, paper's sector %.3g\n", fit->condition_number,
@@ -550,9 +562,9 @@ TEST(ExtendedFit, TimeBiasWithAcceleratingTargetsAndUnevenStamps) {
   const Synthetic d =
       MakeData(truth, PaperTargets(3, 30.0), 30.0, 10.0, nullptr, {}, Vec3(3.0, 0.5, -2.0), 0.03);
   for (bool ml : {false, true}) {
-    ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+    FitOptions o = Options(set, Solver::kLevenbergMarquardt);
     if (ml) o.noise = MeasurementNoise{};
-    const auto fit = FitExtended(kNominal, d.tracks, o);
+    const auto fit = Fit(kNominal, d.tracks, o);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
     ExpectRecovered(*fit, truth, kNoiselessRelTol, ml ? "ML" : "position");
   }
@@ -578,9 +590,9 @@ TEST(ExtendedFit, RecoversTheTruthThatTheScenarioInjects) {
                                       P::kRangeBias, P::kRangeGain, P::kTimeBias,
                                       P::kSiteNorth, P::kSiteUp,    P::kSiteEast};
   for (bool ml : {false, true}) {
-    ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+    FitOptions o = Options(set, Solver::kLevenbergMarquardt);
     if (ml) o.noise = MeasurementNoise{};
-    const auto fit = FitExtended(kNominal, tracks, o);
+    const auto fit = Fit(kNominal, tracks, o);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
     ExpectRecovered(*fit, TrueFullBias(s), kNoiselessRelTol, ml ? "ML" : "position");
   }
@@ -595,15 +607,15 @@ TEST(ExtendedFitAgreement, AllSolversAgreeOnNoisyData) {
     const FullBias truth = Restrict(PaperTruth(), set);
     const Synthetic d = MakeData(truth, targets, 20.0, 5.0, &rng);
     for (bool ml : {false, true}) {
-      ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+      FitOptions o = Options(set, Solver::kLevenbergMarquardt);
       if (ml) o.noise = MeasurementNoise{};
-      const auto lm = FitExtended(kNominal, d.tracks, o);
+      const auto lm = Fit(kNominal, d.tracks, o);
       ASSERT_TRUE(lm.ok()) << lm.status().message();
       std::vector<Solver> others = {Solver::kNelderMead};
       if (!ml && ClosedFormApplies(set)) others.push_back(Solver::kClosedForm);
       for (Solver s : others) {
         o.solver = s;
-        const auto other = FitExtended(kNominal, d.tracks, o);
+        const auto other = Fit(kNominal, d.tracks, o);
         ASSERT_TRUE(other.ok()) << other.status().message();
         // Nelder-Mead stops on its simplex size; the closed form is exact.
         const double tol = s == Solver::kNelderMead ? 1e-3 : 1e-6;
@@ -624,11 +636,11 @@ TEST(ExtendedFitAgreement, MomentsEqualSamplePasses) {
   const FullBias truth = Restrict(PaperTruth(), set);
   Rng rng(12);
   const Synthetic d = MakeData(truth, PaperTargets(9, 20.0), 20.0, 10.0, &rng);
-  ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
-  const auto moments = FitExtended(kNominal, d.tracks, o);
+  FitOptions o = Options(set, Solver::kLevenbergMarquardt);
+  const auto moments = Fit(kNominal, d.tracks, o);
   o.loss = Loss::kHuber;
   o.loss_scale = 1e9;
-  const auto samples = FitExtended(kNominal, d.tracks, o);
+  const auto samples = Fit(kNominal, d.tracks, o);
   ASSERT_TRUE(moments.ok() && samples.ok());
   for (const Parameter p : set) {
     EXPECT_NEAR(samples->value[Index(p)], moments->value[Index(p)],
@@ -649,7 +661,7 @@ struct RunStats {
   FullBias sum_error = FullBias::Zero(), sum_error2 = FullBias::Zero(),
            sum_stddev = FullBias::Zero();
   int runs = 0;
-  void Add(const ExtendedFitSummary& fit, const FullBias& truth) {
+  void Add(const FitSummary& fit, const FullBias& truth) {
     const FullBias e = fit.value - truth;
     sum_error += e;
     sum_error2 += e.cwiseProduct(e);
@@ -674,13 +686,13 @@ TEST(ExtendedFitEfficiency, MaximumLikelihoodOnRawPlotsIsConsistentWithTheExtend
   const Synthetic clean = MakeData(truth, targets, 100.0, 10.0, nullptr);
   const auto crlb = ExtendedCrlb(kNominal, truth, set, clean.tracks, noise);
   ASSERT_TRUE(crlb.ok()) << crlb.status().message();
-  ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+  FitOptions o = Options(set, Solver::kLevenbergMarquardt);
   o.noise = noise;
   RunStats stats;
   for (int run = 0; run < kRuns; ++run) {
     Rng rng(StreamSeed(2024, run));
     const Synthetic d = MakeData(truth, targets, 100.0, 10.0, &rng, noise);
-    const auto fit = FitExtended(kNominal, d.tracks, o);
+    const auto fit = Fit(kNominal, d.tracks, o);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
     stats.Add(*fit, truth);
     if (run == 0) std::printf("%s\n", fit->message.c_str());
@@ -740,10 +752,10 @@ TEST(ExtendedFitRobust, GrossReferenceErrorsFailTheSquaredLossNotTheRobustOnes) 
     Synthetic d = MakeData(truth, targets, 50.0, 10.0, &rng, noise);
     const auto spoiled = SpoilReferences(&d.tracks, outliers);
     for (std::size_t v = 0; v < variants.size(); ++v) {
-      ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+      FitOptions o = Options(set, Solver::kLevenbergMarquardt);
       o.loss = variants[v].loss;
       if (variants[v].ml) o.noise = noise;
-      const auto fit = FitExtended(kNominal, d.tracks, o);
+      const auto fit = Fit(kNominal, d.tracks, o);
       ASSERT_TRUE(fit.ok()) << fit.status().message();
       stats[v].Add(*fit, truth);
       if (v == 0) {
@@ -790,10 +802,10 @@ TEST(ExtendedFitRobust, ATrackOfAnotherTargetIsFlaggedByItsId) {
   for (Vec3& b : d.tracks[2].reference_m) b += Vec3(1500.0, 300.0, -1300.0);
   for (Loss loss : {Loss::kCauchy, Loss::kHuber, Loss::kSquared}) {
     for (bool ml : {false, true}) {
-      ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+      FitOptions o = Options(set, Solver::kLevenbergMarquardt);
       o.loss = loss;
       if (ml) o.noise = MeasurementNoise{};
-      const auto fit = FitExtended(kNominal, d.tracks, o);
+      const auto fit = Fit(kNominal, d.tracks, o);
       ASSERT_TRUE(fit.ok());
       ASSERT_EQ(fit->flagged_tracks.size(), 1u) << fit->message;
       EXPECT_EQ(fit->flagged_tracks[0].target_id, "T3");
@@ -809,17 +821,17 @@ TEST(ExtendedFit, ConcurrentCallsGiveTheSerialResult) {
   Rng rng(14), outliers(15);
   Synthetic d = MakeData(truth, PaperTargets(7, 20.0), 20.0, 10.0, &rng);
   SpoilReferences(&d.tracks, outliers);
-  ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+  FitOptions o = Options(set, Solver::kLevenbergMarquardt);
   o.loss = Loss::kCauchy;
   o.noise = MeasurementNoise{};
-  const auto serial = FitExtended(kNominal, d.tracks, o);
+  const auto serial = Fit(kNominal, d.tracks, o);
   ASSERT_TRUE(serial.ok());
   std::vector<FullBias> values(4);
   std::vector<std::thread> threads;
   for (int i = 0; i < 4; ++i) {
     threads.emplace_back([&, i] {
       for (int repeat = 0; repeat < 3; ++repeat) {
-        const auto fit = FitExtended(kNominal, d.tracks, o);
+        const auto fit = Fit(kNominal, d.tracks, o);
         values[i] = fit.ok() ? fit->value : FullBias::Constant(NAN);
       }
     });
@@ -836,10 +848,10 @@ TEST(ExtendedFitAgreement, HeldParametersEnterEverySolver) {
       (FullBias() << 1, 1, 1, 0, 1, 1, 1, 1, 1, 1).finished());  // eps_a unbiased
   const Synthetic d = MakeData(truth, PaperTargets(10, 20.0), 20.0, 10.0, nullptr);
   for (Solver s : {Solver::kClosedForm, Solver::kLevenbergMarquardt, Solver::kNelderMead}) {
-    ExtendedFitOptions o = Options(set, s);
+    FitOptions o = Options(set, s);
     o.initial = truth;
     for (const Parameter p : set) o.initial[Index(p)] = 0.0;
-    const auto fit = FitExtended(kNominal, d.tracks, o);
+    const auto fit = Fit(kNominal, d.tracks, o);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
     ExpectRecovered(*fit, truth, kNoiselessRelTol, std::string("held, ") + SolverName(s));
     for (const Parameter p : {P::kRangeBias, P::kRangeGain, P::kTimeBias}) {
@@ -857,13 +869,13 @@ TEST(ExtendedFitAgreement, LevenbergMarquardtAndNelderMeadAgreeOnRobustLosses) {
   SpoilReferences(&d.tracks, outliers);
   for (Loss loss : {Loss::kHuber, Loss::kCauchy}) {
     for (bool ml : {false, true}) {
-      ExtendedFitOptions o = Options(set, Solver::kLevenbergMarquardt);
+      FitOptions o = Options(set, Solver::kLevenbergMarquardt);
       o.loss = loss;
       o.loss_scale = ml ? 4.0 : 200.0;  // standard deviations, or metres
       if (ml) o.noise = MeasurementNoise{};
-      const auto lm = FitExtended(kNominal, d.tracks, o);
+      const auto lm = Fit(kNominal, d.tracks, o);
       o.solver = Solver::kNelderMead;
-      const auto nm = FitExtended(kNominal, d.tracks, o);
+      const auto nm = Fit(kNominal, d.tracks, o);
       ASSERT_TRUE(lm.ok() && nm.ok());
       EXPECT_FALSE(lm->outliers.empty());
       for (const Parameter p : set) {

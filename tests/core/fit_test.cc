@@ -52,12 +52,12 @@ FitOptions WithSolver(Solver s) {
   return o;
 }
 
-// A track's samples as owned columns, and the view of them that FitAlignment reads in place.
+// A track's samples as owned columns, and the view of them that core::Fit reads in place.
 struct OwnedColumns {
   std::string target_id;
-  std::vector<double> range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m;
+  std::vector<double> time_s, range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m;
 
-  explicit OwnedColumns(const FitTrack& t) : target_id(t.target_id) {
+  explicit OwnedColumns(const FitTrack& t) : target_id(t.target_id), time_s(t.time_s) {
     for (const Biconic& b : t.radar) {
       range_m.push_back(b.range_m);
       sin_phi_b.push_back(b.sin_phi_b);
@@ -70,7 +70,7 @@ struct OwnedColumns {
     }
   }
   FitTrackColumns View() const {
-    return {target_id, range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m};
+    return {target_id, time_s, range_m, sin_phi_b, sin_phi_h, ref_north_m, ref_up_m, ref_east_m};
   }
 };
 
@@ -79,7 +79,7 @@ StatusOr<FitSummary> FitColumns(const Orientation& nominal, const std::vector<Fi
   const std::vector<OwnedColumns> owned(tracks.begin(), tracks.end());
   std::vector<FitTrackColumns> views;
   for (const OwnedColumns& c : owned) views.push_back(c.View());
-  return FitAlignment(nominal, views, options, include_residuals);
+  return testing::FitWith(nominal, views, options, include_residuals);
 }
 
 TEST(Fit, ReducedObjectiveEqualsDirectSum) {
@@ -135,9 +135,9 @@ TEST(Fit, NoiselessVectorRecoveredByBothSolvers) {
   const testing::FitCase c = testing::LoadFitCase("fit_noiseless.json");
   const AngleBias truth = ArcsecVector(c.expected(), "trueBiasArcsec");
   for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
-    const StatusOr<FitSummary> fit = FitAlignment(c.nominal, c.tracks, WithSolver(s), false);
+    const StatusOr<FitSummary> fit = testing::FitWith(c.nominal, c.tracks, WithSolver(s), false);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
-    EXPECT_LT(MaxArcsec(fit->solution.bias, truth), kNoiselessTol_arcsec)
+    EXPECT_LT(MaxArcsec(fit->bias(), truth), kNoiselessTol_arcsec)
         << "solver " << static_cast<int>(s) << ": " << fit->message;
     EXPECT_LT(fit->rms_after_m, 1e-6);
     EXPECT_NEAR(fit->rms_before_m, testing::Number(c.expected(), "rmsBeforeM"),
@@ -150,20 +150,20 @@ TEST(Fit, NoisyVectorReachesTheGlobalOptimum) {
   const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
   const AngleBias expected = testing::BiasOf(testing::Field(c.expected(), "biasRad"));
   for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
-    const StatusOr<FitSummary> fit = FitAlignment(c.nominal, c.tracks, WithSolver(s), true);
+    const StatusOr<FitSummary> fit = testing::FitWith(c.nominal, c.tracks, WithSolver(s), true);
     ASSERT_TRUE(fit.ok()) << fit.status().message();
-    EXPECT_LT(MaxArcsec(fit->solution.bias, expected), kNoisyTol_arcsec) << fit->message;
+    EXPECT_LT(MaxArcsec(fit->bias(), expected), kNoisyTol_arcsec) << fit->message;
     EXPECT_NEAR(fit->rms_before_m, testing::Number(c.expected(), "rmsBeforeM"),
                 kResidualRelTol * fit->rms_before_m);
     EXPECT_NEAR(fit->rms_after_m, testing::Number(c.expected(), "rmsAfterM"),
                 kResidualRelTol * fit->rms_after_m);
     const double objective = testing::Number(c.expected(), "objectiveAtOptimumM2");
-    EXPECT_NEAR(fit->solution.objective_m2, objective, 1e-9 * objective);
+    EXPECT_NEAR(fit->cost_after, objective, 1e-9 * objective);
     ASSERT_EQ(fit->tracks.size(), 4u);
     EXPECT_EQ(fit->tracks[2].residual_m.size(), c.tracks[2].radar.size());
     if (s == Solver::kNelderMead) {
-      EXPECT_GT(fit->solution.evaluations, 50);
-      EXPECT_LT(fit->solution.evaluations, 2000);
+      EXPECT_GT(fit->evaluations, 50);
+      EXPECT_LT(fit->evaluations, 2000);
     }
   }
 }
@@ -171,12 +171,12 @@ TEST(Fit, NoisyVectorReachesTheGlobalOptimum) {
 TEST(Fit, ColumnsInPlaceGiveTheAnswerOfTracksBitForBit) {
   const testing::FitCase c = testing::LoadFitCase("fit_noisy_raw.json");
   for (Solver s : {Solver::kNelderMead, Solver::kClosedForm, Solver::kLevenbergMarquardt}) {
-    const StatusOr<FitSummary> rows = FitAlignment(c.nominal, c.tracks, WithSolver(s), true);
+    const StatusOr<FitSummary> rows = testing::FitWith(c.nominal, c.tracks, WithSolver(s), true);
     const StatusOr<FitSummary> columns = FitColumns(c.nominal, c.tracks, WithSolver(s), true);
     ASSERT_TRUE(rows.ok() && columns.ok());
-    EXPECT_EQ(columns->solution.bias, rows->solution.bias);
-    EXPECT_EQ(columns->solution.covariance, rows->solution.covariance);
-    EXPECT_EQ(columns->solution.objective_m2, rows->solution.objective_m2);
+    EXPECT_EQ(columns->bias(), rows->bias());
+    EXPECT_EQ(columns->covariance, rows->covariance);
+    EXPECT_EQ(columns->cost_after, rows->cost_after);
     EXPECT_EQ(columns->rms_before_m, rows->rms_before_m);
     EXPECT_EQ(columns->message, rows->message);
     ASSERT_EQ(columns->tracks.size(), rows->tracks.size());
@@ -193,18 +193,17 @@ TEST(Fit, ColumnsInPlaceGiveTheAnswerOfTracksBitForBit) {
 TEST(Fit, RmsAfterFromMomentsMatchesTheSampleSum) {
   for (const char* name : {"fit_noisy_raw.json", "fit_noiseless.json"}) {
     const testing::FitCase c = testing::LoadFitCase(name);
-    const StatusOr<FitSummary> moments = FitAlignment(c.nominal, c.tracks, {}, false);
-    const StatusOr<FitSummary> samples = FitAlignment(c.nominal, c.tracks, {}, true);
+    const StatusOr<FitSummary> moments = testing::FitWith(c.nominal, c.tracks, {}, false);
+    const StatusOr<FitSummary> samples = testing::FitWith(c.nominal, c.tracks, {}, true);
     ASSERT_TRUE(moments.ok() && samples.ok());
-    EXPECT_EQ(moments->solution.bias, samples->solution.bias);
+    EXPECT_EQ(moments->bias(), samples->bias());
     const double tolerance_m = 1e-12 * samples->rms_before_m;
     EXPECT_NEAR(moments->rms_after_m, samples->rms_after_m, tolerance_m) << name;
     for (std::size_t i = 0; i < samples->tracks.size(); ++i) {
       EXPECT_NEAR(moments->tracks[i].rms_after_m, samples->tracks[i].rms_after_m, tolerance_m)
           << name << " track " << i;
     }
-    EXPECT_NEAR(moments->solution.objective_m2, samples->solution.objective_m2,
-                1e-9 * samples->solution.objective_m2 + 1e-12)
+    EXPECT_NEAR(moments->cost_after, samples->cost_after, 1e-9 * samples->cost_after + 1e-12)
         << name;
   }
 }
@@ -222,8 +221,8 @@ TEST(Fit, RmsAfterFromMomentsHoldsWhereTheBiasDominates) {
     for (FitTrack& t : tracks) {
       for (Vec3& b : t.reference_m) b += sigma_m * Vec3(rng.Normal(), rng.Normal(), rng.Normal());
     }
-    const StatusOr<FitSummary> moments = FitAlignment(c.nominal, tracks, {}, false);
-    const StatusOr<FitSummary> samples = FitAlignment(c.nominal, tracks, {}, true);
+    const StatusOr<FitSummary> moments = testing::FitWith(c.nominal, tracks, {}, false);
+    const StatusOr<FitSummary> samples = testing::FitWith(c.nominal, tracks, {}, true);
     ASSERT_TRUE(moments.ok() && samples.ok());
     const Mat3 w_hat = SiteToAntenna(moments->corrected).transpose();
     const Mat3 d = w_hat - w_nominal;
@@ -262,14 +261,14 @@ TEST(Fit, NelderMeadAgreesWithClosedFormOnRandomGeometries) {
     std::vector<FitTrack> tracks;
     for (const TargetSeries& t : *series)
       tracks.push_back({"", t.time_s, t.measured, t.truth_site_m});
-    const auto nm = FitAlignment(s.nominal, tracks, WithSolver(Solver::kNelderMead), false);
-    const auto cf = FitAlignment(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
+    const auto nm = testing::FitWith(s.nominal, tracks, WithSolver(Solver::kNelderMead), false);
+    const auto cf = testing::FitWith(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
     ASSERT_TRUE(nm.ok() && cf.ok());
-    EXPECT_LT(MaxArcsec(nm->solution.bias, cf->solution.bias), kNoisyTol_arcsec)
+    EXPECT_LT(MaxArcsec(nm->bias(), cf->bias()), kNoisyTol_arcsec)
         << "trial " << trial << ": " << nm->message;
     if (trial % 2 == 1) {  // noiseless: both recover the truth
-      EXPECT_LT(MaxArcsec(cf->solution.bias, s.true_bias), kNoiselessTol_arcsec);
-      EXPECT_LT(MaxArcsec(nm->solution.bias, s.true_bias), kNoiselessTol_arcsec);
+      EXPECT_LT(MaxArcsec(cf->bias(), s.true_bias), kNoiselessTol_arcsec);
+      EXPECT_LT(MaxArcsec(nm->bias(), s.true_bias), kNoiselessTol_arcsec);
     }
   }
 }
@@ -311,9 +310,9 @@ TEST(Fit, ClosedFormWrapsAzimuthAcrossPlusMinusPi) {
   std::vector<FitTrack> tracks;
   for (const TargetSeries& t : *series)
     tracks.push_back({"", t.time_s, t.measured, t.truth_site_m});
-  const auto fit = FitAlignment(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
+  const auto fit = testing::FitWith(s.nominal, tracks, WithSolver(Solver::kClosedForm), false);
   ASSERT_TRUE(fit.ok());
-  EXPECT_LT(MaxArcsec(fit->solution.bias, s.true_bias), kNoiselessTol_arcsec);
+  EXPECT_LT(MaxArcsec(fit->bias(), s.true_bias), kNoiselessTol_arcsec);
 }
 
 TEST(Fit, WrapAngle) {
@@ -336,7 +335,7 @@ std::vector<FitTrack> LineOfSightTrack(int samples) {
 }
 
 TEST(FitRefusal, NoSamples) {
-  const auto fit = FitAlignment({}, std::vector<FitTrack>{}, {}, false);
+  const auto fit = testing::FitWith({}, std::vector<FitTrack>{}, {}, false);
   ASSERT_FALSE(fit.ok());
   EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
   EXPECT_NE(fit.status().message().find("no samples"), std::string::npos);
@@ -345,7 +344,7 @@ TEST(FitRefusal, NoSamples) {
 TEST(FitRefusal, FewerThanThreeSamples) {
   std::vector<FitTrack> tracks = LineOfSightTrack(2);
   tracks[0].radar[1].sin_phi_b = -0.2;
-  const auto fit = FitAlignment({}, tracks, {}, false);
+  const auto fit = testing::FitWith({}, tracks, {}, false);
   ASSERT_FALSE(fit.ok());
   EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
   EXPECT_NE(fit.status().message().find("fewer than 3"), std::string::npos);
@@ -353,7 +352,7 @@ TEST(FitRefusal, FewerThanThreeSamples) {
 
 TEST(FitRefusal, DegenerateGeometry) {
   for (Solver s : {Solver::kNelderMead, Solver::kClosedForm}) {
-    const auto fit = FitAlignment({}, LineOfSightTrack(50), WithSolver(s), false);
+    const auto fit = testing::FitWith({}, LineOfSightTrack(50), WithSolver(s), false);
     ASSERT_FALSE(fit.ok());
     EXPECT_EQ(fit.status().code(), StatusCode::kFailedPrecondition);
     EXPECT_NE(fit.status().message().find("degenerate geometry"), std::string::npos)
@@ -361,40 +360,76 @@ TEST(FitRefusal, DegenerateGeometry) {
   }
 }
 
-TEST(FitRefusal, NonFiniteAndOutOfDomainValuesNameTheSample) {
+// Core names a bad sample by its location, as data, with a plain message; the API turns it into
+// the schema's field path. Both layouts give the same location.
+TEST(FitRefusal, NonFiniteAndOutOfDomainValuesGiveTheSampleLocation) {
+  using F = SampleField;
+  using E = SampleFault;
   struct Case {
     std::function<void(FitTrack&)> spoil;
     std::string expect;
+    SampleLocation where;
   };
   const std::vector<Case> cases = {
-      {[](FitTrack& t) { t.radar[7].range_m = NAN; }, "tracks[0].samples[7]: non-finite"},
-      {[](FitTrack& t) { t.radar[3].range_m = -1.0; }, "tracks[0].samples[3]: range_m must be > 0"},
+      {[](FitTrack& t) { t.radar[7].range_m = NAN; },
+       "non-finite",
+       {0, 7, F::kRange, E::kNonFinite}},
+      {[](FitTrack& t) { t.radar[2].sin_phi_b = NAN; },
+       "non-finite",
+       {0, 2, F::kSinPhiB, E::kNonFinite}},
+      {[](FitTrack& t) { t.radar[6].sin_phi_h = INFINITY; },
+       "non-finite",
+       {0, 6, F::kSinPhiH, E::kNonFinite}},
+      {[](FitTrack& t) { t.radar[3].range_m = -1.0; },
+       "range_m must be > 0",
+       {0, 3, F::kRange, E::kNotPositive}},
       {[](FitTrack& t) {
          t.radar[4].sin_phi_b = 0.9;
          t.radar[4].sin_phi_h = 0.9;
        },
-       "tracks[0].samples[4]: sin_phi_b^2 + sin_phi_h^2 > 1"},
+       "sin_phi_b^2 + sin_phi_h^2 > 1",
+       {0, 4, F::kSinPhiH, E::kOutsideDomain}},
       {[](FitTrack& t) { t.reference_m[5].x() = INFINITY; },
-       "tracks[0].samples[5]: non-finite reference"},
-      {[](FitTrack& t) { t.reference_m.pop_back(); }, "reference positions"},
+       "non-finite reference",
+       {0, 5, F::kRefNorth, E::kNonFinite}},
+      {[](FitTrack& t) { t.reference_m[8].y() = NAN; },
+       "non-finite reference",
+       {0, 8, F::kRefUp, E::kNonFinite}},
+      {[](FitTrack& t) { t.reference_m[1].z() = -INFINITY; },
+       "non-finite reference",
+       {0, 1, F::kRefEast, E::kNonFinite}},
   };
   for (const Case& c : cases) {
     std::vector<FitTrack> tracks = LineOfSightTrack(10);
     c.spoil(tracks[0]);
-    const auto fit = FitAlignment({}, tracks, {}, false);
+    const auto fit = testing::FitWith(Orientation{}, tracks, {}, false);
     ASSERT_FALSE(fit.ok());
     EXPECT_EQ(fit.status().code(), StatusCode::kInvalidArgument);
     EXPECT_NE(fit.status().message().find(c.expect), std::string::npos) << fit.status().message();
-    // The same samples read in place as columns; a short column is named by its length.
-    const bool short_column = tracks[0].reference_m.size() != tracks[0].radar.size();
+    EXPECT_EQ(fit.status().message().find("tracks["), std::string::npos) << fit.status().message();
+    EXPECT_EQ(fit.status().location(), std::optional<SampleLocation>(c.where)) << c.expect;
+    // The same samples read in place as columns.
     const auto in_place = FitColumns({}, tracks, {}, false);
     ASSERT_FALSE(in_place.ok());
     EXPECT_EQ(in_place.status().code(), StatusCode::kInvalidArgument);
-    EXPECT_NE(
-        in_place.status().message().find(short_column ? "columns of 10 and 9 samples" : c.expect),
-        std::string::npos)
-        << in_place.status().message();
+    EXPECT_EQ(in_place.status().message(), fit.status().message());
+    EXPECT_EQ(in_place.status().location(), fit.status().location()) << c.expect;
   }
+}
+
+TEST(FitRefusal, UnequalLengthsGiveTheTrack) {
+  std::vector<FitTrack> tracks = LineOfSightTrack(10);
+  tracks[0].reference_m.pop_back();
+  const SampleLocation where{0, std::nullopt, SampleField::kLengths, SampleFault::kLengthMismatch};
+  const auto fit = testing::FitWith(Orientation{}, tracks, {}, false);
+  ASSERT_FALSE(fit.ok());
+  EXPECT_NE(fit.status().message().find("reference positions"), std::string::npos);
+  EXPECT_EQ(fit.status().location(), std::optional<SampleLocation>(where));
+  const auto in_place = FitColumns({}, tracks, {}, false);  // a short column, named by its length
+  ASSERT_FALSE(in_place.ok());
+  EXPECT_NE(in_place.status().message().find("columns of 10 and 9 samples"), std::string::npos)
+      << in_place.status().message();
+  EXPECT_EQ(in_place.status().location(), std::optional<SampleLocation>(where));
 }
 
 }  // namespace

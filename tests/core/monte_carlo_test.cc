@@ -6,7 +6,7 @@
 #include <string>
 #include <vector>
 
-#include "radalign/core/extended_fit.h"
+#include "radalign/core/fit.h"
 
 namespace radalign::core {
 namespace {
@@ -107,7 +107,7 @@ TEST(MonteCarlo, FirstRunIsKeptForFiguresAndFitRequests) {
   EXPECT_EQ(r->first_run.fit_tracks[0].radar.size(), 99u);
   EXPECT_EQ(r->first_run.fit_tracks[3].target_id, "T4");
   // Its fit tracks reproduce its last report point when fitted directly.
-  const auto fit = FitAlignment(s.nominal, r->first_run.fit_tracks, o.fit, false);
+  const auto fit = Fit(s.nominal, r->first_run.fit_tracks, o.fit);
   ASSERT_TRUE(fit.ok());
   EXPECT_GT(fit->rms_before_m, fit->rms_after_m);
 }
@@ -135,9 +135,8 @@ TEST(MonteCarlo, CancelAndProgress) {
 
 // --- The extended fit ----------------------------------------------------------------------
 
-ExtendedFitOptions MaximumLikelihood(std::vector<Parameter> parameters,
-                                     const MeasurementNoise& noise) {
-  ExtendedFitOptions fit;
+FitOptions MaximumLikelihood(std::vector<Parameter> parameters, const MeasurementNoise& noise) {
+  FitOptions fit;
   fit.parameters = std::move(parameters);
   fit.solver = Solver::kLevenbergMarquardt;
   fit.noise = noise;
@@ -153,9 +152,9 @@ TEST(MonteCarlo, ExtendedFitDoesNotDependOnThreadCount) {
   o.seed = 5;
   o.source = TrackSource::kRaw;
   o.report_times_s = {5, 10};
-  o.extended_fit = MaximumLikelihood(
+  o.fit = MaximumLikelihood(
       {Parameter::kEpsilon, Parameter::kTau, Parameter::kBetaA, Parameter::kRangeBias}, s.noise);
-  o.extended_fit->loss = Loss::kHuber;
+  o.fit.loss = Loss::kHuber;
   o.threads = 1;
   const auto one = RunMonteCarlo(s, o);
   o.threads = 2;
@@ -184,7 +183,7 @@ TEST(MonteCarlo, ExtendedBoundOfTheThreeAnglesIsThePaperBound) {
   o.source = TrackSource::kRaw;
   o.report_times_s = {4, 20};
   const auto paper = RunMonteCarlo(s, o);
-  o.extended_fit = MaximumLikelihood({}, s.noise);
+  o.fit = MaximumLikelihood({}, s.noise);
   const auto extended = RunMonteCarlo(s, o);
   ASSERT_TRUE(paper.ok() && extended.ok())
       << paper.status().message() << extended.status().message();
@@ -214,7 +213,7 @@ TEST(MonteCarlo, ExtendedFitRecoversEveryInjectedParameterFromNearlyNoiselessRun
   MonteCarloOptions o;
   o.runs = 2;
   o.source = TrackSource::kRaw;
-  o.extended_fit = MaximumLikelihood(set, s.noise);
+  o.fit = MaximumLikelihood(set, s.noise);
   const auto r = RunMonteCarlo(s, o);
   ASSERT_TRUE(r.ok()) << r.status().message();
   const FullBias truth = TrueFullBias(s);
@@ -230,7 +229,7 @@ TEST(MonteCarlo, UnobservableExtendedSetIsRefusedNamingTheParameters) {
   const Scenario s = PaperLikeScenario(10.0);
   MonteCarloOptions o;
   o.source = TrackSource::kRaw;
-  o.extended_fit = MaximumLikelihood(
+  o.fit = MaximumLikelihood(
       {Parameter::kEpsilon, Parameter::kTau, Parameter::kBetaA, Parameter::kEpsilonA}, s.noise);
   const auto r = RunMonteCarlo(s, o);
   ASSERT_FALSE(r.ok());

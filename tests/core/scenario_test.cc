@@ -7,7 +7,7 @@
 #include <string>
 #include <utility>
 
-#include "radalign/core/extended_fit.h"
+#include "radalign/core/fit.h"
 
 namespace radalign::core {
 namespace {

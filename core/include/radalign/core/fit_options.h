@@ -59,6 +59,9 @@ struct FitOptions {
   // failure (Marquardt 1963: 10).
   double initial_damping = 1e-4;
   double damping_factor = 10.0;
+  // The paper's route (SolveReduced) in place of function_tolerance: its cost is O(1), so LM runs
+  // on to the step test (parameter_tolerance), as the paper's reduced LM always did; 0 = off.
+  double paper_function_tolerance = 0.0;
 
   // --- Nelder-Mead of the extended model (in the scaled units of fit.h "Solvers") ---
   double initial_step = 1.0;

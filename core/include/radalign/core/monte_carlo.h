@@ -8,10 +8,11 @@
 // T. For the paper's fit the reductions are prefix sums, so every report time costs one
 // O(1)-per-evaluation fit, except for the RTS smoother, which is re-run over [0, T] for each T.
 //
-// When fit.ReportsExtended() (fit_options.h), every run fits through core::Fit (fit.h) instead, which walks
-// the samples of [0, T] at each report time, and the result carries every estimated parameter's
-// RMS and mean error against the scenario's truth (TrueFullBias), its Cramer-Rao bound from the
-// extended Fisher information (crlb.h) of the clean, noiseless samples, and the efficiency.
+// When fit.ReportsExtended() (fit_options.h), every run fits through core::Fit (fit.h) instead,
+// which walks the samples of [0, T] at each report time, and the result carries every estimated
+// parameter's RMS and mean error against the scenario's truth (TrueFullBias), its Cramer-Rao bound
+// from the extended Fisher information (crlb.h) of the clean, noiseless samples, and the
+// efficiency.
 #pragma once
 
 #include <atomic>

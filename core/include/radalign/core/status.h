@@ -23,12 +23,12 @@ enum class StatusCode {
 // have different lengths.
 enum class SampleField { kLengths, kTime, kRange, kSinPhiB, kSinPhiH, kRefNorth, kRefUp, kRefEast };
 enum class SampleFault {
-  kLengthMismatch,   // kLengths
-  kNonFinite,        // NaN or infinite
-  kNotPositive,      // range <= 0
-  kOutsideDomain,    // sin_phi_b^2 + sin_phi_h^2 > 1 (reported on kSinPhiH)
-  kNotIncreasing,    // a stamp not after the previous one (the time bias is in play)
-  kTooFewStamps,     // the time bias needs >= 3 stamped samples per track
+  kLengthMismatch,  // kLengths
+  kNonFinite,       // NaN or infinite
+  kNotPositive,     // range <= 0
+  kOutsideDomain,   // sin_phi_b^2 + sin_phi_h^2 > 1 (reported on kSinPhiH)
+  kNotIncreasing,   // a stamp not after the previous one (the time bias is in play)
+  kTooFewStamps,    // the time bias needs >= 3 stamped samples per track
 };
 struct SampleLocation {
   std::size_t track = 0;
