@@ -9,7 +9,6 @@
 
 #include "api/convert.h"
 #include "api/validation.h"
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/frames.h"
 #include "radalign/core/monte_carlo.h"
@@ -22,16 +21,15 @@ using internal::CheckFitRequestShape;
 using internal::CheckFitRequestValues;
 using internal::ColumnsOf;
 using internal::FromCore;
+using internal::NameSampleError;
 using internal::Num;
 using internal::Settings;
 using internal::SimulateSettings;
 using internal::TimesValid;
 using internal::ToCore;
-using internal::ToCoreExtended;
 using internal::ToCoreMonteCarlo;
 using internal::ToCoreScenario;
 using internal::ToProto;
-using internal::WantsExtendedFit;
 
 // Core reports errors as values; this only guards the boundary against allocation failures and
 // defects, so that no exception reaches a transport.
@@ -46,35 +44,33 @@ auto Guarded(F&& body) -> decltype(body()) {
   }
 }
 
-// The extended fit takes core's copy of the samples, checked in full first.
-Result<v1::FitResponse> FitExtendedModel(const v1::FitRequest& request) {
+// The extended model takes core's copy of the samples, checked in full first.
+Result<v1::FitResponse> FitExtendedModel(const v1::FitRequest& request,
+                                         const core::FitOptions& options) {
   if (auto error = CheckFitRequestValues(request)) return *std::move(error);
   std::vector<core::FitTrack> tracks;
   tracks.reserve(request.tracks_size());
   for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
-  auto summary = core::FitExtended(ToCore(request.nominal()), tracks,
-                                   ToCoreExtended(request.options(), request.include_residuals()));
-  if (!summary.ok()) return FromCore(summary.status());
+  auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
+  if (!summary.ok()) return NameSampleError(summary.status(), request);
   return ToProto(*summary, tracks);
 }
 
-// The paper's fit reads the columns in place, no copy of the samples, and checks each sample's
-// domain in the same pass; the samples are walked for the error's field path only when a check
-// fails. A request with a bad sample gets the same error as from ValidateFitRequest.
-Result<v1::FitResponse> FitPaperModel(const v1::FitRequest& request) {
+// The paper's model reads the columns in place, no copy of the samples, and checks each sample's
+// domain in the same pass; core gives a bad sample's location, and that sample alone is checked
+// again for the field path. A request with a bad sample gets the same error as from
+// ValidateFitRequest.
+Result<v1::FitResponse> FitPaperModel(const v1::FitRequest& request,
+                                      const core::FitOptions& options) {
   if (!TimesValid(request)) {
     if (auto error = CheckFitRequestValues(request)) return *std::move(error);
   }
   std::vector<core::FitTrackColumns> tracks;
   tracks.reserve(request.tracks_size());
   for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
-  auto summary = core::FitAlignment(ToCore(request.nominal()), tracks, ToCore(request.options()),
-                                    request.include_residuals());
-  if (!summary.ok()) {
-    if (auto error = CheckFitRequestValues(request)) return *std::move(error);
-    return FromCore(summary.status());
-  }
-  return ToProto(*summary);
+  auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
+  if (!summary.ok()) return NameSampleError(summary.status(), request);
+  return ToProto(*summary, {});
 }
 
 // Draws the random targets unless the request gives them; kFailedPrecondition when too few stay
@@ -100,7 +96,9 @@ std::optional<Error> DrawTargetsIfRandom(const v1::SimulateRequest& request,
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
   if (auto error = CheckFitRequestShape(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
-    return WantsExtendedFit(request.options()) ? FitExtendedModel(request) : FitPaperModel(request);
+    const core::FitOptions options = ToCore(request.options(), request.include_residuals());
+    return options.ReportsExtended() ? FitExtendedModel(request, options)
+                                     : FitPaperModel(request, options);
   });
 }
 

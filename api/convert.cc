@@ -78,24 +78,22 @@ core::MeasurementNoise ToCore(const v1::NoiseModel& n) {
           .sigma_sin_phi_h = n.sigma_sin_phi_h()};
 }
 
-core::FitOptions ToCore(const v1::FitOptions& o) {
-  core::FitOptions out;  // its member defaults are the documented defaults of the zero fields
-  out.solver = ToCore(o.solver());
-  if (o.initial_step_rad() > 0.0) out.initial_step_rad = o.initial_step_rad();
-  if (o.x_tolerance_rad() > 0.0) out.x_tolerance_rad = o.x_tolerance_rad();
-  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
-  return out;
-}
-
-core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_residuals) {
-  core::ExtendedFitOptions out;  // member defaults are the documented defaults
+// The one core::FitOptions: its member defaults are the documented defaults of the zero fields.
+// The wire's step and tolerance are the paper's Nelder-Mead's; its evaluation budget bounds both
+// Nelder-Mead drivers.
+core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals) {
+  core::FitOptions out;
   for (const int p : o.parameters()) out.parameters.push_back(ToCore(v1::Parameter(p)));
   out.solver = ToCore(o.solver());
   out.loss = ToCore(o.loss());
   out.loss_scale = o.loss_scale();  // 0: picked from the data
   if (o.has_noise()) out.noise = ToCore(o.noise());
-  out.paper_fit = ToCore(o);  // when the set and options are the paper's, its fit runs
-  if (o.max_evaluations() > 0) out.max_evaluations = static_cast<int>(o.max_evaluations());
+  if (o.initial_step_rad() > 0.0) out.paper_initial_step_rad = o.initial_step_rad();
+  if (o.x_tolerance_rad() > 0.0) out.paper_x_tolerance_rad = o.x_tolerance_rad();
+  if (o.max_evaluations() > 0) {
+    out.paper_max_evaluations = static_cast<int>(o.max_evaluations());
+    out.max_evaluations = static_cast<int>(o.max_evaluations());
+  }
   out.include_residuals = include_residuals;
   return out;
 }
@@ -105,6 +103,7 @@ core::FitTrackColumns ColumnsOf(const v1::Track& t) {
     return std::span<const double>(c.data(), static_cast<std::size_t>(c.size()));
   };
   return {.target_id = t.target_id(),
+          .time_s = column(t.time_s()),
           .range_m = column(t.range_m()),
           .sin_phi_b = column(t.sin_phi_b()),
           .sin_phi_h = column(t.sin_phi_h()),
@@ -174,27 +173,10 @@ void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
   }
 }
 
-v1::FitResponse ToProto(const core::FitSummary& s) {
-  v1::FitResponse out;
-  ToProto(s.solution.bias, out.mutable_bias());
-  ToProto(s.bias_stddev, out.mutable_bias_stddev());
-  ToProto(s.corrected, out.mutable_corrected());
-  out.set_rms_before_m(s.rms_before_m);
-  out.set_rms_after_m(s.rms_after_m);
-  out.set_samples(static_cast<std::uint32_t>(s.samples));
-  out.set_evaluations(static_cast<std::uint32_t>(s.solution.evaluations));
-  out.set_termination(s.solution.termination);
-  out.set_message(s.message);
-  out.set_condition_number(s.solution.condition_number);
-  out.set_objective_m2(s.solution.objective_m2);
-  for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
-  return out;
-}
-
-// The extended fit's summary; the paper's fields keep their meaning (the angles among the
-// estimates, zero for an angle that is held).
-v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
-                        const std::vector<core::FitTrack>& tracks) {
+// The one summary. The paper's fit without the extended report fills the paper's fields only;
+// with it, the paper's fields keep their meaning (the angles among the estimates, zero for an
+// angle that is held). `tracks` are the request's, for the outliers' stamps (extended only).
+v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks) {
   v1::FitResponse out;
   ToProto(core::AngleBias(s.value.head<3>()), out.mutable_bias());
   ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
@@ -203,11 +185,12 @@ v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
   out.set_rms_after_m(s.rms_after_m);
   out.set_samples(static_cast<std::uint32_t>(s.samples));
   out.set_evaluations(static_cast<std::uint32_t>(s.evaluations));
-  out.set_termination(s.termination);
+  out.set_termination(std::string(core::TerminationName(s.termination)));
   out.set_message(s.message);
   out.set_condition_number(s.condition_number);
   if (!s.measurement_space) out.set_objective_m2(s.cost_after);
   for (const auto& t : s.tracks) ToProto(t, out.add_tracks());
+  if (!s.extended_report) return out;
   for (const core::Parameter p : s.parameters) {
     v1::Estimate* e = out.add_estimates();
     e->set_parameter(ToProto(p));
@@ -258,11 +241,6 @@ void ToProto(const std::string& target_id, const core::TargetSeries& series,
     out->add_smoothed_sin_phi_b(x[2]);
     out->add_smoothed_sin_phi_h(x[4]);
   }
-}
-
-bool WantsExtendedFit(const v1::FitOptions& o) {
-  return o.parameters_size() > 0 || o.solver() == v1::LEVENBERG_MARQUARDT ||
-         o.loss() != v1::SQUARED || o.has_noise();
 }
 
 SimulateSettings Settings(const v1::SimulateRequest& r) {
@@ -322,7 +300,6 @@ core::MonteCarloOptions ToCoreMonteCarlo(const v1::SimulateRequest& request,
     options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
   }
   options.fit = ToCore(request.fit());
-  if (WantsExtendedFit(request.fit())) options.extended_fit = ToCoreExtended(request.fit(), false);
   return options;
 }
 

@@ -5,12 +5,12 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
 #include "api/error.h"
 #include "radalign/core/bias_model.h"
-#include "radalign/core/extended_fit.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/monte_carlo.h"
 #include "radalign/core/scenario.h"
@@ -31,12 +31,9 @@ v1::Parameter ToProto(core::Parameter p);
 core::Solver ToCore(v1::Solver s);
 core::Loss ToCore(v1::Loss l);
 core::MeasurementNoise ToCore(const v1::NoiseModel& n);
-// The paper's fit options; zero fields keep core's defaults.
-core::FitOptions ToCore(const v1::FitOptions& o);
-core::ExtendedFitOptions ToCoreExtended(const v1::FitOptions& o, bool include_residuals);
-
-// The paper's fit is the default; anything of the extended model takes the extended fit.
-bool WantsExtendedFit(const v1::FitOptions& o);
+// The fit's options; zero fields keep core's defaults, and core decides whether they are the
+// paper's model (core::FitOptions::IsPaperModel).
+core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals = false);
 
 // A view of the message's columns; the request outlives it.
 core::FitTrackColumns ColumnsOf(const v1::Track& t);
@@ -47,10 +44,8 @@ void ToProto(const core::AngleBias& b, v1::Bias* out);
 void ToProto(const core::Vec3& v, v1::SiteVector* out);
 void ToProto(const core::FitTrack& t, v1::Track* out);
 void ToProto(const core::TrackResidual& t, v1::TrackResidual* track);
-v1::FitResponse ToProto(const core::FitSummary& s);
-// `tracks` are the fit's input, for the outliers' target ids and times.
-v1::FitResponse ToProto(const core::ExtendedFitSummary& s,
-                        const std::vector<core::FitTrack>& tracks);
+// `tracks` are the fit's input, for the outliers' target ids and times (the extended report only).
+v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks);
 void ToProto(const core::RmsPoint& p, v1::RmsPoint* point);
 void ToProto(const std::string& target_id, const core::TargetSeries& series,
              const core::SmoothedTrack& estimate, v1::SimulatedTrack* out);

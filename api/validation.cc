@@ -13,9 +13,11 @@
 namespace radalign::api {
 namespace {
 
+using internal::FromCore;
 using internal::Num;
 using internal::Settings;
 using internal::SimulateSettings;
+using internal::ToCore;
 
 // The Kalman filter starts from two-point differencing (tracker.h), so a target needs two samples:
 // core's contract, not a setting of the API, hence not in Limits.
@@ -105,20 +107,6 @@ MaybeError CheckParameters(std::string_view path,
   return std::nullopt;
 }
 
-// The options under which the extended fit is the paper's (extended_fit.h): the three angles,
-// squared loss, no noise model, Nelder-Mead or the closed form.
-bool IsPaperFit(const v1::FitOptions& o) {
-  if (o.parameters_size() > 0) {
-    bool angle[3] = {false, false, false};
-    for (const int p : o.parameters()) {
-      if (p > v1::BETA_A) return false;
-      angle[p - v1::EPSILON] = true;
-    }
-    if (!(angle[0] && angle[1] && angle[2])) return false;
-  }
-  return o.solver() != v1::LEVENBERG_MARQUARDT && o.loss() == v1::SQUARED && !o.has_noise();
-}
-
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
   // Proto3 enums are open: an unknown number survives parsing and must be refused here.
   if (!v1::Solver_IsValid(o.solver())) {
@@ -151,7 +139,7 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
   }
   if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
   // The extended solvers scale their own steps; these two are in radians of the paper's angles.
-  if (!IsPaperFit(o)) {
+  if (!ToCore(o).IsPaperModel()) {
     for (const auto& [name, value] :
          {std::pair<std::string_view, double>{"initial_step_rad", o.initial_step_rad()},
           {"x_tolerance_rad", o.x_tolerance_rad()}}) {
@@ -205,32 +193,38 @@ bool SampleValid(const v1::Track& track, int k) {
          std::isfinite(track.ref_east_m(k));
 }
 
-// Sample by sample, so the first bad sample is the one reported. The paths are built only for a
-// sample that fails SampleValid.
-MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
+// Sample k of a track: the first value that breaks the schema's rules, named by its field path.
+MaybeError CheckSampleValues(std::size_t index, const v1::Track& track, int k) {
   const std::string base = Indexed("tracks", index);
   const auto path = [&base](std::string_view column, int k) {
     return Indexed(Field(base, column), static_cast<std::size_t>(k));
   };
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
+  if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
+    return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +
+                                          Num(track.time_s(k - 1)) + "; times must not decrease");
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckPositive(path("range_m", k), track.range_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_b", k), track.sin_phi_b(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_h", k), track.sin_phi_h(k)));
+  const double u = track.sin_phi_b(k);
+  const double v = track.sin_phi_h(k);
+  if (u * u + v * v > 1.0) {
+    return Invalid(path("sin_phi_h", k), "sin_phi_b^2 + sin_phi_h^2 = " + Num(u * u + v * v) +
+                                             " > 1 (outside the biconic domain)");
+  }
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_north_m", k), track.ref_north_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_up_m", k), track.ref_up_m(k)));
+  RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_east_m", k), track.ref_east_m(k)));
+  return std::nullopt;
+}
+
+// Sample by sample, so the first bad sample is the one reported. The paths are built only for a
+// sample that fails SampleValid.
+MaybeError CheckTrackValues(std::size_t index, const v1::Track& track) {
   for (int k = 0; k < track.time_s_size(); ++k) {
     if (SampleValid(track, k)) continue;
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("time_s", k), track.time_s(k)));
-    if (k > 0 && track.time_s(k) < track.time_s(k - 1)) {
-      return Invalid(path("time_s", k), "decreases: " + Num(track.time_s(k)) + " < " +
-                                            Num(track.time_s(k - 1)) + "; times must not decrease");
-    }
-    RADALIGN_RETURN_IF_ERROR(CheckPositive(path("range_m", k), track.range_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_b", k), track.sin_phi_b(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckSine(path("sin_phi_h", k), track.sin_phi_h(k)));
-    const double u = track.sin_phi_b(k);
-    const double v = track.sin_phi_h(k);
-    if (u * u + v * v > 1.0) {
-      return Invalid(path("sin_phi_h", k), "sin_phi_b^2 + sin_phi_h^2 = " + Num(u * u + v * v) +
-                                               " > 1 (outside the biconic domain)");
-    }
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_north_m", k), track.ref_north_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_up_m", k), track.ref_up_m(k)));
-    RADALIGN_RETURN_IF_ERROR(CheckFinite(path("ref_east_m", k), track.ref_east_m(k)));
+    RADALIGN_RETURN_IF_ERROR(CheckSampleValues(index, track, k));
   }
   return std::nullopt;
 }
@@ -335,6 +329,29 @@ MaybeError CheckReportTimes(const v1::SimulateRequest& request, const SimulateSe
 }
 
 }  // namespace
+
+// A core error about the request's samples: core gives the location, and the schema's path is
+// named here (a bad value by that sample's own check, so its message is the validation's).
+Error internal::NameSampleError(const core::Status& status, const v1::FitRequest& request) {
+  const std::optional<core::SampleLocation>& at = status.location();
+  if (!at || at->track >= static_cast<std::size_t>(request.tracks_size())) return FromCore(status);
+  const v1::Track& track = request.tracks(static_cast<int>(at->track));
+  const std::string base = Indexed("tracks", at->track);
+  if (at->field == core::SampleField::kLengths) {
+    return FromCore({status.code(), base + ": " + status.message()});
+  }
+  if (at->field == core::SampleField::kTime) {
+    const std::string path =
+        at->sample ? Indexed(Field(base, "time_s"), *at->sample) : Field(base, "time_s");
+    return FromCore({status.code(), path + ": " + status.message()});
+  }
+  if (at->sample && *at->sample < static_cast<std::size_t>(track.time_s_size())) {
+    if (auto error = CheckSampleValues(at->track, track, static_cast<int>(*at->sample))) {
+      return *std::move(error);
+    }
+  }
+  return FromCore(status);
+}
 
 // Fixed notation in the range people read without exponents (plain shortest would print 600000
 // as "6e+05").

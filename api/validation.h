@@ -8,6 +8,7 @@
 
 #include "api/alignment_api.h"
 #include "api/error.h"
+#include "radalign/core/status.h"
 #include "radalign/v1/alignment.pb.h"
 
 namespace radalign::api::internal {
@@ -22,5 +23,8 @@ std::optional<Error> CheckFitRequestValues(const v1::FitRequest& request);
 // The checks of CheckFitRequestValues that the paper's fit does not make itself: every time finite
 // and none decreasing.
 bool TimesValid(const v1::FitRequest& request);
+// Core's refusal of the request's samples (core::SampleLocation) as the schema's field path, with
+// the message of the same check in ValidateFitRequest; other errors as they are.
+Error NameSampleError(const core::Status& status, const v1::FitRequest& request);
 
 }  // namespace radalign::api::internal

@@ -1,5 +1,5 @@
 // The extended bias model's residuals and analytic Jacobians, shared by the fit (extended_fit.cc)
-// and the bound (crlb.cc). Conventions in extended_fit.h.
+// and the bound (crlb.cc). Conventions in fit.h.
 #pragma once
 
 #include <array>
