@@ -275,6 +275,62 @@ Status CheckOptions(const Scenario& scenario, const MonteCarloOptions& options) 
   return Status::Ok();
 }
 
+// Every run, on options.threads threads (0: one per core); run 0 keeps its tracks in
+// result_out->first_run. A failed run or a cancel stops the runs not yet started.
+std::vector<RunOutcome> RunAll(const Scenario& scenario, const MonteCarloOptions& options,
+                               const TrackerOptions& tracker, MonteCarloResult* result_out) {
+  MonteCarloResult& result = *result_out;
+  const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
+  const int threads = std::clamp(options.threads > 0 ? options.threads : hardware, 1, options.runs);
+  result.threads_used = threads;
+
+  std::vector<RunOutcome> outcomes(options.runs);
+  std::atomic<int> next{0};
+  std::atomic<bool> failed{false};
+  std::mutex progress_mutex;
+  int done = 0;
+  auto worker = [&] {
+    for (int run; (run = next.fetch_add(1)) < options.runs;) {
+      if (failed.load() || (options.cancel != nullptr && options.cancel->load())) return;
+      outcomes[run] = RunOnce(scenario, options, tracker, static_cast<std::uint64_t>(run),
+                              run == 0 ? &result.first_run : nullptr);
+      if (!outcomes[run].status.ok()) failed.store(true);
+      if (options.progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        options.progress(++done, options.runs);
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& t : pool) t.join();
+  return outcomes;
+}
+
+// The mean and RMS error of each parameter at each report time, summed in run order: the same
+// result whatever the thread count.
+void AddStatistics(const std::vector<RunOutcome>& outcomes, MonteCarloResult* result) {
+  const double runs = static_cast<double>(outcomes.size());
+  for (std::size_t r = 0; r < result->rms_vs_time.size(); ++r) {
+    FullBias sum = FullBias::Zero(), sum_squares = FullBias::Zero();
+    for (const RunOutcome& o : outcomes) {
+      sum += o.error[r];
+      sum_squares += o.error[r].cwiseProduct(o.error[r]);
+    }
+    const FullBias mean = sum / runs;
+    const FullBias rms = (sum_squares / runs).cwiseSqrt();
+    RmsPoint& point = result->rms_vs_time[r];
+    point.mean_error = mean.head<3>();
+    point.rms_error = rms.head<3>();
+    for (ParameterStatistics& p : point.parameters) {
+      p.mean_error = mean[Index(p.parameter)];
+      p.rms_error = rms[Index(p.parameter)];
+      p.efficiency = p.crlb_stddev / p.rms_error;
+    }
+  }
+}
+
 }  // namespace
 
 StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
@@ -311,32 +367,7 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
     AddAngleBound(scenario, *truth, &result);
   }
 
-  const int hardware = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  const int threads = std::clamp(options.threads > 0 ? options.threads : hardware, 1, options.runs);
-  result.threads_used = threads;
-
-  std::vector<RunOutcome> outcomes(options.runs);
-  std::atomic<int> next{0};
-  std::atomic<bool> failed{false};
-  std::mutex progress_mutex;
-  int done = 0;
-  auto worker = [&] {
-    for (int run; (run = next.fetch_add(1)) < options.runs;) {
-      if (failed.load() || (options.cancel != nullptr && options.cancel->load())) return;
-      outcomes[run] = RunOnce(scenario, options, tracker, static_cast<std::uint64_t>(run),
-                              run == 0 ? &result.first_run : nullptr);
-      if (!outcomes[run].status.ok()) failed.store(true);
-      if (options.progress) {
-        std::lock_guard<std::mutex> lock(progress_mutex);
-        options.progress(++done, options.runs);
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& t : pool) t.join();
-
+  const std::vector<RunOutcome> outcomes = RunAll(scenario, options, tracker, &result);
   for (int run = 0; run < options.runs; ++run) {
     if (!outcomes[run].status.ok()) {
       return Status(outcomes[run].status.code(),
@@ -346,24 +377,7 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
   if (options.cancel != nullptr && options.cancel->load()) {
     return Status::Cancelled("Monte Carlo cancelled");
   }
-  // Sums in run order: the same result whatever the thread count.
-  for (std::size_t r = 0; r < result.rms_vs_time.size(); ++r) {
-    FullBias sum = FullBias::Zero(), sum_squares = FullBias::Zero();
-    for (const RunOutcome& o : outcomes) {
-      sum += o.error[r];
-      sum_squares += o.error[r].cwiseProduct(o.error[r]);
-    }
-    const FullBias mean = sum / options.runs;
-    const FullBias rms = (sum_squares / options.runs).cwiseSqrt();
-    RmsPoint& point = result.rms_vs_time[r];
-    point.mean_error = mean.head<3>();
-    point.rms_error = rms.head<3>();
-    for (ParameterStatistics& p : point.parameters) {
-      p.mean_error = mean[Index(p.parameter)];
-      p.rms_error = rms[Index(p.parameter)];
-      p.efficiency = p.crlb_stddev / p.rms_error;
-    }
-  }
+  AddStatistics(outcomes, &result);
   return result;
 }
 
