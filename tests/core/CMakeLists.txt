@@ -9,3 +9,6 @@ radalign_add_test(tracker_test tracker_test.cc)
 radalign_add_test(monte_carlo_test monte_carlo_test.cc)
 # Monte Carlo efficiency and robustness of the extended model: about a minute on two cores.
 radalign_add_test(efficiency_test LABEL acceptance efficiency_test.cc)
+# The internal cost models (core/src/cost_models.h), tested against each other.
+radalign_add_test(cost_models_test cost_models_test.cc)
+target_include_directories(cost_models_test PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
