@@ -36,14 +36,16 @@ inline std::string_view ErrorCodeName(ErrorCode code) {
   return CanonicalCodeName(static_cast<int>(code));
 }
 
-// Where HTTP has a status more precise than the code's own (405, 413, 415, 408); gRPC sends the
-// code alone. Only a transport sets it, for its own refusals of a request.
+// Where HTTP has a status more precise than the code's own (405, 413, 415, 408, 414, 431); gRPC
+// sends the code alone. Only a transport sets it, for its own refusals of a request.
 enum class HttpStatusHint {
   kNone,
   kMethodNotAllowed,      // 405, kUnimplemented: the route exists, not with this method
   kPayloadTooLarge,       // 413, kResourceExhausted: the body is over the limit
   kUnsupportedMediaType,  // 415, kInvalidArgument: the body is not declared JSON
   kRequestTimeout,        // 408, kDeadlineExceeded: the body did not arrive in time
+  kUriTooLong,            // 414, kResourceExhausted: the request line is over the header limit
+  kHeaderFieldsTooLarge,  // 431, kResourceExhausted: the header is over the header limit
 };
 
 struct Error {

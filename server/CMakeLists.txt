@@ -34,6 +34,7 @@ add_library(radalign_service
   service/error_mapping.cc
   service/grpc_service.cc
   service/handlers.cc
+  service/http_acceptor.cc
   service/http_router.cc
   service/http_server.cc
   service/metrics.cc

@@ -6,6 +6,7 @@
 #include <malloc.h>
 #include <sched.h>
 #include <signal.h>
+#include <sys/resource.h>
 
 #include <cerrno>
 #include <cstdlib>
@@ -43,8 +44,23 @@ void ApplyScheduling(bool batch) {
   }
 }
 
+// Every connection holds a descriptor; the soft limit (often 1024) is only a default, and the hard
+// one is what the operator granted (README "Connections").
+void RaiseDescriptorLimit() {
+  rlimit limit{};
+  if (getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur >= limit.rlim_max) return;
+  const rlim_t soft = limit.rlim_cur;
+  limit.rlim_cur = limit.rlim_max;
+  if (setrlimit(RLIMIT_NOFILE, &limit) != 0) {
+    radalign::service::LogEvent("warning", "cannot raise the descriptor limit from " +
+                                               std::to_string(soft) + " (" + std::strerror(errno) +
+                                               ")");
+  }
+}
+
 int Main(int argc, char** argv) {
   KeepFreedMemory();
+  RaiseDescriptorLimit();
   using radalign::service::ParsedCommandLine;
   const std::vector<std::string> args(argv + 1, argv + argc);
   auto parsed = radalign::service::ParseCommandLine(

@@ -133,6 +133,12 @@ HttpErrorReply ToHttpReply(const api::Error& error, std::string_view allow) {
     case api::HttpStatusHint::kRequestTimeout:
       reply.status = 408;
       break;
+    case api::HttpStatusHint::kUriTooLong:
+      reply.status = 414;
+      break;
+    case api::HttpStatusHint::kHeaderFieldsTooLarge:
+      reply.status = 431;
+      break;
   }
   reply.body = ErrorBody(GrpcCode(error.code), error.message);
   return reply;

@@ -23,7 +23,55 @@ bool EqualsIgnoreCase(std::string_view a, std::string_view b) {
   return true;
 }
 
+// The next comma-separated element of a list field, trimmed; empty elements are skipped.
+std::string_view NextListElement(std::string_view* list) {
+  while (!list->empty()) {
+    const std::size_t comma = list->find(',');
+    const std::string_view element = Trim(list->substr(0, comma));
+    list->remove_prefix(comma == std::string_view::npos ? list->size() : comma + 1);
+    if (!element.empty()) return element;
+  }
+  return {};
+}
+
 }  // namespace
+
+std::optional<api::Error> CheckFraming(const RequestFraming& framing) {
+  if (framing.version >= 11 && framing.host_fields == 0) {
+    return MalformedHttp("Host: missing (HTTP/1.1 needs it)");
+  }
+  if (framing.host_fields > 1) return MalformedHttp("Host: more than one");
+  if (framing.transfer_encoding.empty()) return std::nullopt;
+  if (framing.has_content_length) {
+    return MalformedHttp("Content-Length with Transfer-Encoding: send only one of them");
+  }
+  if (framing.version < 11) return MalformedHttp("Transfer-Encoding in an HTTP/1.0 request");
+  std::string_view list = framing.transfer_encoding;
+  std::string_view last;
+  std::string_view unknown;
+  int chunked = 0;
+  for (std::string_view coding = NextListElement(&list); !coding.empty();
+       coding = NextListElement(&list)) {
+    // A coding may carry parameters ("gzip;q=1"): its name is what comes before them.
+    const std::string_view name = Trim(coding.substr(0, coding.find(';')));
+    if (EqualsIgnoreCase(name, "chunked")) {
+      ++chunked;
+    } else if (unknown.empty()) {
+      unknown = name;
+    }
+    last = name;
+  }
+  if (chunked != 1 || !EqualsIgnoreCase(last, "chunked")) {
+    return MalformedHttp("Transfer-Encoding: '" + std::string(framing.transfer_encoding) +
+                         "' does not end in chunked once");
+  }
+  if (!unknown.empty()) {
+    return api::Error{api::ErrorCode::kUnimplemented,
+                      "Transfer-Encoding: '" + std::string(unknown) +
+                          "' is not implemented; send the body chunked or with Content-Length"};
+  }
+  return std::nullopt;
+}
 
 bool IsJsonMediaType(std::string_view content_type) {
   return EqualsIgnoreCase(Trim(content_type.substr(0, content_type.find(';'))), "application/json");
@@ -80,6 +128,21 @@ api::Error BodyTimedOut() {
 
 api::Error MalformedHttp(std::string_view reason) {
   return api::InvalidArgument("malformed HTTP request: " + std::string(reason));
+}
+
+api::Error HeaderTooLarge(bool request_line_complete, std::uint32_t header_limit_bytes) {
+  const std::string limit = std::to_string(header_limit_bytes) + " bytes";
+  if (!request_line_complete) {
+    return {api::ErrorCode::kResourceExhausted, "request line: over the header limit of " + limit,
+            api::HttpStatusHint::kUriTooLong};
+  }
+  return {api::ErrorCode::kResourceExhausted, "request header: over the limit of " + limit,
+          api::HttpStatusHint::kHeaderFieldsTooLarge};
+}
+
+api::Error BodiesInFlightOver(std::uint64_t limit_bytes) {
+  return api::ResourceExhausted("request bodies being received: over the server's limit of " +
+                                std::to_string(limit_bytes) + " bytes; retry later");
 }
 
 }  // namespace radalign::service

@@ -32,6 +32,19 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
                            std::optional<std::uint64_t> content_length,
                            std::uint64_t body_limit_bytes);
 
+// What RFC 9112 needs of a request header to frame its body (section 6) and to name its host
+// (section 3.2), before any body byte is read.
+struct RequestFraming {
+  unsigned version = 11;               // 10 for HTTP/1.0, 11 for HTTP/1.1
+  int host_fields = 0;                 // Host header fields
+  std::string_view transfer_encoding;  // the Transfer-Encoding fields joined by ", "; empty: none
+  bool has_content_length = false;
+};
+// A missing or repeated Host in HTTP/1.1, Content-Length beside Transfer-Encoding (how requests
+// are smuggled), or chunked not the final coding: 400; another coding before chunked: 501. The
+// connection must close after any of them, since the body's end is unknown.
+std::optional<api::Error> CheckFraming(const RequestFraming& framing);
+
 // True for application/json, with any parameters ("; charset=utf-8"), in any letter case.
 bool IsJsonMediaType(std::string_view content_type);
 
@@ -39,5 +52,8 @@ bool IsJsonMediaType(std::string_view content_type);
 api::Error BodyTooLarge(std::uint64_t body_limit_bytes);  // 413 RESOURCE_EXHAUSTED
 api::Error BodyTimedOut();                                // 408 DEADLINE_EXCEEDED
 api::Error MalformedHttp(std::string_view reason);        // 400 INVALID_ARGUMENT
+// 414 when the request line is not complete within the header limit, else 431.
+api::Error HeaderTooLarge(bool request_line_complete, std::uint32_t header_limit_bytes);
+api::Error BodiesInFlightOver(std::uint64_t limit_bytes);  // 429 RESOURCE_EXHAUSTED
 
 }  // namespace radalign::service

@@ -1,10 +1,12 @@
 #include "service/http_server.h"
 
+#include <algorithm>
+#include <atomic>
 #include <boost/asio/bind_executor.hpp>
 #include <boost/asio/dispatch.hpp>
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
-#include <boost/asio/read.hpp>
+#include <boost/asio/steady_timer.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
@@ -20,6 +22,7 @@
 #include "api/json/json.h"
 #include "service/error_mapping.h"
 #include "service/handlers.h"
+#include "service/http_acceptor.h"
 #include "service/http_router.h"
 
 namespace radalign::service {
@@ -42,6 +45,22 @@ constexpr std::size_t kBodyReadBytes = 64 * 1024;
 constexpr int kClientClosedRequest = 499;  // nginx's status for the log and the metrics
 
 std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
+
+// RFC 9112's checks of a parsed header's framing and Host (CheckFraming).
+template <class Header>
+std::optional<api::Error> FramingRefusal(const Header& header) {
+  std::string transfer_encoding;  // every Transfer-Encoding field, as one list
+  for (auto [it, end] = header.equal_range(http::field::transfer_encoding); it != end; ++it) {
+    if (!transfer_encoding.empty()) transfer_encoding += ", ";
+    transfer_encoding += View(it->value());
+  }
+  return CheckFraming({header.version(), static_cast<int>(header.count(http::field::host)),
+                       transfer_encoding, header.count(http::field::content_length) > 0});
+}
+
+// Our own signal that the server's bound on bodies in flight is reached; never the parser's, since
+// a flat_buffer without a max_size does not overflow.
+constexpr http::error kBodiesInFlightFull = http::error::buffer_overflow;
 
 template <class Parser>
 std::optional<std::uint64_t> ContentLength(const Parser& parser) {
@@ -68,12 +87,18 @@ struct Exchange {
 class HttpServer::Impl {
  public:
   Impl(const ServiceContext& context, const HttpOptions& options)
-      : context_(context), options_(options), acceptor_(net::make_strand(ioc_)) {}
+      : context_(context),
+        options_(options),
+        acceptor_(ioc_, static_cast<std::size_t>(options.max_connections),
+                  {[this] { return Sessions(); },
+                   [this](tcp::socket socket) { Serve(std::move(socket)); }}) {}
 
   class Session;
+  void Serve(tcp::socket socket);
 
-  api::Result<int> Listen(const std::string& host, const std::string& port);
-  void Accept();
+  api::Result<int> Listen(const std::string& host, const std::string& port) {
+    return acceptor_.Listen(host, port);
+  }
   void BeginDrain();
   void Stop();
   void Start();
@@ -86,6 +111,16 @@ class HttpServer::Impl {
     std::lock_guard lock(sessions_mutex_);
     sessions_.erase(session);
   }
+  std::size_t Sessions() {
+    std::lock_guard lock(sessions_mutex_);
+    return sessions_.size();
+  }
+  bool HoldBodyBytes(std::uint64_t bytes) {
+    if (body_bytes_.fetch_add(bytes) + bytes <= options_.body_bytes_in_flight) return true;
+    body_bytes_.fetch_sub(bytes);
+    return false;
+  }
+  void ReleaseBodyBytes(std::uint64_t bytes) { body_bytes_.fetch_sub(bytes); }
 
   const ServiceContext& context_;
   const HttpOptions options_;
@@ -95,18 +130,23 @@ class HttpServer::Impl {
   std::mutex sessions_mutex_;
   std::unordered_map<Session*, std::weak_ptr<Session>> sessions_;
   std::vector<std::thread> threads_;
+  std::atomic<std::uint64_t> body_bytes_{0};  // HoldBodyBytes over all sessions
   // Declared after what sessions touch on destruction: ~io_context destroys pending handlers,
   // and with them the sessions.
   net::io_context ioc_;
-  tcp::acceptor acceptor_;
+  HttpAcceptor acceptor_;
 };
 
 class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
  public:
   // The server outlives its sessions: the worker pool is drained before the server stops, and
   // stopping destroys the handlers that hold the rest.
-  Session(tcp::socket&& socket, Impl* server) : stream_(std::move(socket)), server_(server) {}
-  ~Session() { server_->Unregister(this); }
+  Session(tcp::socket&& socket, Impl* server)
+      : stream_(std::move(socket)), server_(server), body_timer_(stream_.get_executor()) {}
+  ~Session() {
+    ReleaseBodyBytes();
+    server_->Unregister(this);
+  }
 
   void Run() {
     server_->Register(this, weak_from_this());
@@ -147,8 +187,12 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       keep_alive_ = false;
       linger_ = true;
       if (ec == http::error::header_limit) {
-        return RespondError(
-            MalformedHttp("header over " + std::to_string(kHeaderLimitBytes) + " bytes"));
+        // The parser has taken the request line if it came in the same read as the rest.
+        const std::string_view unparsed(static_cast<const char*>(buffer_.data().data()),
+                                        buffer_.size());
+        const bool line_complete =
+            !parser_->get().target().empty() || unparsed.find('\n') != std::string_view::npos;
+        return RespondError(HeaderTooLarge(line_complete, kHeaderLimitBytes));
       }
       return RespondError(MalformedHttp(ec.message()));
     }
@@ -156,6 +200,11 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     exchange_.method_text = std::string(View(header.method_string()));
     exchange_.method = HttpMethodOf(exchange_.method_text);
     keep_alive_ = header.keep_alive();
+    if (auto refusal = FramingRefusal(header)) {
+      keep_alive_ = false;
+      linger_ = true;
+      return RespondError(*refusal);
+    }
 
     // A Content-Length over the limit fails the header already (body_limit); the route still
     // decides the answer if it has an earlier objection (404, 405, 415).
@@ -191,38 +240,103 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     ReadBody();
   }
 
+  // The read timeout is a timer of our own, not the stream's: the stream's closes the socket when
+  // it fires, and then the 408 could never be written.
   void ReadBody() {
-    stream_.expires_after(options().read_timeout);
+    stream_.expires_never();
+    const unsigned generation = ++body_generation_;
+    body_timer_.expires_after(options().read_timeout);
+    body_timer_.async_wait([self = shared_from_this(), generation](beast::error_code ec) {
+      if (ec || generation != self->body_generation_) return;
+      self->body_timed_out_ = true;
+      beast::error_code ignored;
+      self->stream_.socket().cancel(ignored);
+    });
     if (const auto length = ContentLength(*parser_); length && !parser_->chunked()) {
-      // Straight from the socket into the body, with room for the JSON parser's padding (it then
-      // reads the body where it is): beast's string_body would copy it over from the read buffer
-      // 64 KB at a time. The bytes read with the header come first.
+      // Straight from the socket into the body (beast's string_body would reserve the announced
+      // length at once, and copy from the read buffer). The bytes read with the header come first.
       std::string& body = parser_->get().body();
-      body.reserve(*length + api::kJsonPadding_bytes);
       const std::size_t buffered = std::min<std::size_t>(buffer_.size(), *length);
+      if (!HoldBodyBytes(buffered)) return OnBody(kBodiesInFlightFull);
       body.assign(static_cast<const char*>(buffer_.data().data()), buffered);
       buffer_.consume(buffered);
-      body.resize(*length);
-      return net::async_read(stream_, net::buffer(body.data() + buffered, *length - buffered),
-                             beast::bind_front_handler(&Session::OnBody, shared_from_this()));
+      body_received_ = buffered;
+      return ReadFixedBody(*length);
     }
     buffer_.reserve(kBodyReadBytes);
-    http::async_read(stream_, buffer_, *parser_,
-                     beast::bind_front_handler(&Session::OnBody, shared_from_this()));
+    ReadChunkedBody();
   }
 
-  void OnBody(beast::error_code ec, std::size_t /*bytes*/) {
-    if (ec == http::error::body_limit) {
-      keep_alive_ = false;
-      linger_ = true;
+  // The body's buffer doubles (from 64 KB) as its bytes arrive, so that a header announcing 64 MB
+  // costs nothing until 64 MB come; with room for the JSON parser's padding at its full length
+  // (it then reads the body where it is). Zeroed once per byte of capacity.
+  void ReadFixedBody(std::size_t length) {
+    std::string& body = parser_->get().body();
+    if (body_received_ == length) {
+      body.resize(length);
+      return OnBody({});
+    }
+    if (body_received_ == body.size()) {
+      const std::size_t size = std::min(length, std::max(2 * body.size(), kBodyReadBytes));
+      const std::size_t padding = size == length ? api::kJsonPadding_bytes : 0;
+      if (!HoldBodyBytes(size + padding)) return OnBody(kBodiesInFlightFull);
+      body.reserve(size + padding);
+      body.resize(size);
+    }
+    stream_.async_read_some(
+        net::buffer(body.data() + body_received_, body.size() - body_received_),
+        [self = shared_from_this(), length](beast::error_code ec, std::size_t bytes) {
+          self->body_received_ += bytes;
+          if (ec) return self->OnBody(ec);
+          self->ReadFixedBody(length);
+        });
+  }
+
+  void ReadChunkedBody() {
+    http::async_read_some(
+        stream_, buffer_, *parser_,
+        [self = shared_from_this()](beast::error_code ec, std::size_t /*bytes*/) {
+          if (!ec && !self->HoldBodyBytes(self->parser_->get().body().capacity())) {
+            ec = kBodiesInFlightFull;
+          }
+          if (ec || self->parser_->is_done()) return self->OnBody(ec);
+          self->ReadChunkedBody();
+        });
+  }
+
+  // Counts this request's body buffer, now `bytes`, against the server's bound.
+  bool HoldBodyBytes(std::size_t bytes) {
+    if (bytes <= held_body_bytes_) return true;
+    const std::uint64_t more = bytes - held_body_bytes_;
+    if (!server_->HoldBodyBytes(more)) return false;
+    held_body_bytes_ = bytes;
+    return true;
+  }
+
+  void ReleaseBodyBytes() {
+    server_->ReleaseBodyBytes(held_body_bytes_);
+    held_body_bytes_ = 0;
+  }
+
+  void OnBody(beast::error_code ec) {
+    ++body_generation_;
+    body_timer_.cancel();
+    ReleaseBodyBytes();
+    const bool timed_out = std::exchange(body_timed_out_, false);
+    if (!ec) return Dispatch();
+    keep_alive_ = false;
+    linger_ = true;
+    if (ec == http::error::body_limit)
       return RespondError(BodyTooLarge(options().body_limit_bytes));
+    if (ec == kBodiesInFlightFull) {
+      return RespondError(BodiesInFlightOver(options().body_bytes_in_flight));
     }
-    if (ec == beast::error::timeout) {
-      keep_alive_ = false;
-      return RespondError(BodyTimedOut());
+    if (timed_out) return RespondError(BodyTimedOut());
+    // The parser's (a bad chunk size): the client is told; the socket's: there is nobody to tell.
+    if (ec.category() == beast::error_code(http::error::bad_chunk).category()) {
+      return RespondError(MalformedHttp(ec.message()));
     }
-    if (ec) return Close();
-    Dispatch();
+    Close();
   }
 
   void Dispatch() {
@@ -416,6 +530,11 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
 
   beast::tcp_stream stream_;
   Impl* server_;
+  net::steady_timer body_timer_;  // the read timeout of a body
+  unsigned body_generation_ = 0;  // which body the timer's wait is for
+  bool body_timed_out_ = false;
+  std::size_t body_received_ = 0;      // bytes of a Content-Length body in its buffer
+  std::uint64_t held_body_bytes_ = 0;  // this body's share of the server's bodies in flight
   beast::flat_buffer buffer_;
   std::shared_ptr<CallToken> token_;  // a Fit or Simulate in flight, until its response is written
   std::optional<http::request_parser<http::string_body>> parser_;
@@ -432,43 +551,12 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   std::uint64_t lingered_bytes_ = 0;
 };
 
-api::Result<int> HttpServer::Impl::Listen(const std::string& host, const std::string& port) {
-  beast::error_code ec;
-  tcp::resolver resolver(ioc_);
-  const auto results = resolver.resolve(host, port, tcp::resolver::passive, ec);
-  if (ec || results.empty()) {
-    return api::InvalidArgument("http listen address " + host + ":" + port + ": cannot resolve (" +
-                                ec.message() + ")");
-  }
-  const tcp::endpoint endpoint = *results.begin();
-  const auto fail = [&](std::string_view what) {
-    return api::Error{api::ErrorCode::kInternal, "http: cannot " + std::string(what) + " " + host +
-                                                     ":" + port + " (" + ec.message() + ")"};
-  };
-  acceptor_.open(endpoint.protocol(), ec);
-  if (ec) return fail("open a socket for");
-  acceptor_.set_option(net::socket_base::reuse_address(true), ec);
-  if (ec) return fail("set SO_REUSEADDR on");
-  acceptor_.bind(endpoint, ec);
-  if (ec) return fail("bind");
-  acceptor_.listen(net::socket_base::max_listen_connections, ec);
-  if (ec) return fail("listen on");
-  return static_cast<int>(acceptor_.local_endpoint().port());
-}
-
-void HttpServer::Impl::Accept() {
-  acceptor_.async_accept(net::make_strand(ioc_), [this](beast::error_code ec, tcp::socket socket) {
-    if (ec == net::error::operation_aborted || !acceptor_.is_open()) return;
-    if (!ec) {
-      socket.set_option(tcp::no_delay(true), ec);
-      std::make_shared<Session>(std::move(socket), this)->Run();
-    }
-    Accept();
-  });
+void HttpServer::Impl::Serve(tcp::socket socket) {
+  std::make_shared<Session>(std::move(socket), this)->Run();
 }
 
 void HttpServer::Impl::Start() {
-  net::dispatch(acceptor_.get_executor(), [this] { Accept(); });
+  net::dispatch(acceptor_.strand(), [this] { acceptor_.Accept(); });
   const int threads = std::max(1, options_.threads);
   for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { ioc_.run(); });
 }
@@ -484,9 +572,8 @@ void HttpServer::Impl::BeginDrain() {
 void HttpServer::Impl::Stop() {
   if (!ioc_.stopped()) {
     std::promise<void> closed;
-    net::post(acceptor_.get_executor(), [this, &closed] {
-      beast::error_code ec;
-      acceptor_.close(ec);
+    net::post(acceptor_.strand(), [this, &closed] {
+      acceptor_.Close();
       closed.set_value();
     });
     if (!threads_.empty()) closed.get_future().wait();

@@ -1,8 +1,11 @@
 // The HTTP/1.1 adapter on Boost.Beast 1.74 (after example/advanced/server/advanced_server.cpp):
 // a strand per connection, a fresh parser per request with the body limit, a timeout on every read
 // and write, keep-alive, and "Expect: 100-continue" answered so that curl does not wait for a
-// second before it sends a large body. The I/O threads only move bytes; decoding the JSON,
-// computing and encoding run on the shared worker pool (JsonFit / JsonSimulate).
+// second before it sends a large body. A body's buffer grows as its bytes arrive, never to the
+// announced Content-Length at once, and the connections and the bytes of bodies being received
+// are capped; after an accept error (EMFILE) the acceptor backs off instead of spinning. The I/O
+// threads only move bytes; decoding the JSON, computing and encoding run on the shared worker pool
+// (JsonFit / JsonSimulate).
 #pragma once
 
 #include <chrono>
@@ -20,6 +23,9 @@ struct HttpOptions {
   std::chrono::milliseconds header_timeout{30'000};  // also the keep-alive idle time
   std::chrono::milliseconds read_timeout{60'000};    // the body, and writing the response
   int threads = 1;                                   // I/O threads
+  int max_connections = 10'000;  // beyond, a new connection gets a 503 and is closed
+  // Bodies grow as their bytes arrive; past this total over all connections a request gets 429.
+  std::uint64_t body_bytes_in_flight = 256 << 20;
 };
 
 class HttpServer {

@@ -60,79 +60,140 @@ Setter Address(std::string ServerOptions::*field) {
   };
 }
 
+Setter Bytes(std::uint64_t ServerOptions::*field, std::uint64_t min) {
+  return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
+    const auto parsed = ParseNumber<std::uint64_t>(value);
+    constexpr std::uint64_t kMax = std::uint64_t{1} << 48;
+    if (!parsed || (*parsed != 0 && *parsed < min) || *parsed > kMax) {
+      return "'" + value + "' is 0 or not a byte count in [" + std::to_string(min) + ", " +
+             std::to_string(kMax) + "]";
+    }
+    options->*field = *parsed;
+    return std::nullopt;
+  };
+}
+
 std::string Number(double value) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%g", value);
   return buffer;
 }
 
-const std::vector<Flag>& Flags() {
-  static const std::vector<Flag> flags = {
-      {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
-       "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
-       Address(&ServerOptions::grpc_listen)},
-      {"--http-listen", "RADALIGN_HTTP_LISTEN", "HOST:PORT",
-       "HTTP address; port 0 picks a free port", [](auto& o) { return o.http_listen; },
-       Address(&ServerOptions::http_listen)},
-      {"--workers", "RADALIGN_WORKERS", "N",
-       "compute threads shared by both transports; 0: one per core",
-       [](auto& o) { return std::to_string(o.workers); },
-       Integer(&ServerOptions::workers, 0, 1024)},
-      {"--max-queued", "RADALIGN_MAX_QUEUED", "N",
-       "requests waiting for a worker; beyond: RESOURCE_EXHAUSTED (HTTP 429)",
-       [](auto& o) { return std::to_string(o.max_queued); },
-       Integer(&ServerOptions::max_queued, 1, 1'000'000)},
-      {"--max-message-bytes", "RADALIGN_MAX_MESSAGE_BYTES", "BYTES",
-       "largest gRPC request and HTTP body (HTTP 413 beyond)",
-       [](auto& o) { return std::to_string(o.max_message_bytes); },
+// README "Connections": caps and timeouts of connections, per transport.
+std::vector<Flag> ConnectionFlags() {
+  return {
+      {"--max-http-connections", "RADALIGN_MAX_HTTP_CONNECTIONS", "N",
+       "HTTP connections held at once; beyond, a new one gets 503 and is closed; 0: 10000, or "
+       "less when the descriptor limit is lower (a third of it)",
+       [](auto& o) { return std::to_string(o.max_http_connections); },
+       Integer(&ServerOptions::max_http_connections, 0, 1'000'000)},
+      {"--http-body-bytes-in-flight", "RADALIGN_HTTP_BODY_BYTES_IN_FLIGHT", "BYTES",
+       "HTTP request bodies being received, over all connections; beyond: 429; 0: 4 x "
+       "--max-message-bytes",
+       [](auto& o) { return std::to_string(o.http_body_bytes_in_flight); },
+       Bytes(&ServerOptions::http_body_bytes_in_flight, 1024)},
+      {"--grpc-max-connection-idle-s", "RADALIGN_GRPC_MAX_CONNECTION_IDLE_S", "SECONDS",
+       "gRPC: close (GOAWAY) a connection that has had no call for this long",
+       [](auto& o) { return Number(o.grpc_max_connection_idle_s); },
+       Seconds(&ServerOptions::grpc_max_connection_idle_s)},
+      {"--grpc-max-connection-age-s", "RADALIGN_GRPC_MAX_CONNECTION_AGE_S", "SECONDS",
+       "gRPC: close (GOAWAY) any connection this old; clients reconnect",
+       [](auto& o) { return Number(o.grpc_max_connection_age_s); },
+       Seconds(&ServerOptions::grpc_max_connection_age_s)},
+      {"--grpc-max-connection-age-grace-s", "RADALIGN_GRPC_MAX_CONNECTION_AGE_GRACE_S", "SECONDS",
+       "gRPC: after that GOAWAY, time left to the calls in flight before the connection closes",
+       [](auto& o) { return Number(o.grpc_max_connection_age_grace_s); },
+       Seconds(&ServerOptions::grpc_max_connection_age_grace_s)},
+      {"--grpc-memory-quota-bytes", "RADALIGN_GRPC_MEMORY_QUOTA_BYTES", "BYTES",
+       "gRPC's resource quota: memory of its connections and messages; under pressure it closes "
+       "idle connections, then cancels calls",
+       [](auto& o) { return std::to_string(o.grpc_memory_quota_bytes); },
        [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
          const auto parsed = ParseNumber<std::uint64_t>(value);
-         constexpr std::uint64_t kMax = std::numeric_limits<int>::max();  // gRPC takes an int
-         if (!parsed || *parsed < 1024 || *parsed > kMax) {
-           return "'" + value + "' is not a byte count in [1024, " + std::to_string(kMax) + "]";
+         constexpr std::uint64_t kMin = 16 << 20, kMax = std::uint64_t{1} << 48;
+         if (!parsed || *parsed < kMin || *parsed > kMax) {
+           return "'" + value + "' is not a byte count in [" + std::to_string(kMin) + ", " +
+                  std::to_string(kMax) + "]";
          }
-         o->max_message_bytes = *parsed;
-         return std::nullopt;
-       }},
-      {"--drain-timeout-s", "RADALIGN_DRAIN_TIMEOUT_S", "SECONDS",
-       "on SIGTERM/SIGINT, wait this long for requests in flight, then cancel them",
-       [](auto& o) { return Number(o.drain_timeout_s); }, Seconds(&ServerOptions::drain_timeout_s)},
-      {"--header-timeout-s", "RADALIGN_HEADER_TIMEOUT_S", "SECONDS",
-       "HTTP: time to receive a request header; also the keep-alive idle time",
-       [](auto& o) { return Number(o.header_timeout_s); },
-       Seconds(&ServerOptions::header_timeout_s)},
-      {"--read-timeout-s", "RADALIGN_READ_TIMEOUT_S", "SECONDS",
-       "HTTP: time to receive a request body, and to write a response",
-       [](auto& o) { return Number(o.read_timeout_s); }, Seconds(&ServerOptions::read_timeout_s)},
-      {"--http-threads", "RADALIGN_HTTP_THREADS", "N", "HTTP I/O threads (they never compute)",
-       [](auto& o) { return std::to_string(o.http_threads); },
-       Integer(&ServerOptions::http_threads, 1, 256)},
-      {"--simulate-threads", "RADALIGN_SIMULATE_THREADS", "N",
-       "threads of one Simulate's Monte Carlo; 0: one per core",
-       [](auto& o) { return std::to_string(o.simulate_threads); },
-       Integer(&ServerOptions::simulate_threads, 0, 1024)},
-      {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
-       "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
-       [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
-       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
-         if (value != "batch" && value != "normal") return "'" + value + "' is not batch or normal";
-         o->batch_scheduling = value == "batch";
-         return std::nullopt;
-       }},
-      {"--log-requests", "RADALIGN_LOG_REQUESTS", "true|false",
-       "one logfmt line per request on stderr",
-       [](auto& o) { return std::string(o.log_requests ? "true" : "false"); },
-       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
-         if (value == "true" || value == "1") {
-           o->log_requests = true;
-         } else if (value == "false" || value == "0") {
-           o->log_requests = false;
-         } else {
-           return "'" + value + "' is not true or false";
-         }
+         o->grpc_memory_quota_bytes = *parsed;
          return std::nullopt;
        }},
   };
+}
+
+const std::vector<Flag>& Flags() {
+  static const std::vector<Flag> flags = [] {
+    std::vector<Flag> all = {
+        {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
+         "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
+         Address(&ServerOptions::grpc_listen)},
+        {"--http-listen", "RADALIGN_HTTP_LISTEN", "HOST:PORT",
+         "HTTP address; port 0 picks a free port", [](auto& o) { return o.http_listen; },
+         Address(&ServerOptions::http_listen)},
+        {"--workers", "RADALIGN_WORKERS", "N",
+         "compute threads shared by both transports; 0: one per core",
+         [](auto& o) { return std::to_string(o.workers); },
+         Integer(&ServerOptions::workers, 0, 1024)},
+        {"--max-queued", "RADALIGN_MAX_QUEUED", "N",
+         "requests waiting for a worker; beyond: RESOURCE_EXHAUSTED (HTTP 429)",
+         [](auto& o) { return std::to_string(o.max_queued); },
+         Integer(&ServerOptions::max_queued, 1, 1'000'000)},
+        {"--max-message-bytes", "RADALIGN_MAX_MESSAGE_BYTES", "BYTES",
+         "largest gRPC request and HTTP body (HTTP 413 beyond)",
+         [](auto& o) { return std::to_string(o.max_message_bytes); },
+         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+           const auto parsed = ParseNumber<std::uint64_t>(value);
+           constexpr std::uint64_t kMax = std::numeric_limits<int>::max();  // gRPC takes an int
+           if (!parsed || *parsed < 1024 || *parsed > kMax) {
+             return "'" + value + "' is not a byte count in [1024, " + std::to_string(kMax) + "]";
+           }
+           o->max_message_bytes = *parsed;
+           return std::nullopt;
+         }},
+        {"--drain-timeout-s", "RADALIGN_DRAIN_TIMEOUT_S", "SECONDS",
+         "on SIGTERM/SIGINT, wait this long for requests in flight, then cancel them",
+         [](auto& o) { return Number(o.drain_timeout_s); },
+         Seconds(&ServerOptions::drain_timeout_s)},
+        {"--header-timeout-s", "RADALIGN_HEADER_TIMEOUT_S", "SECONDS",
+         "HTTP: time to receive a request header; also the keep-alive idle time",
+         [](auto& o) { return Number(o.header_timeout_s); },
+         Seconds(&ServerOptions::header_timeout_s)},
+        {"--read-timeout-s", "RADALIGN_READ_TIMEOUT_S", "SECONDS",
+         "HTTP: time to receive a request body, and to write a response",
+         [](auto& o) { return Number(o.read_timeout_s); }, Seconds(&ServerOptions::read_timeout_s)},
+        {"--http-threads", "RADALIGN_HTTP_THREADS", "N", "HTTP I/O threads (they never compute)",
+         [](auto& o) { return std::to_string(o.http_threads); },
+         Integer(&ServerOptions::http_threads, 1, 256)},
+        {"--simulate-threads", "RADALIGN_SIMULATE_THREADS", "N",
+         "threads of one Simulate's Monte Carlo; 0: one per core",
+         [](auto& o) { return std::to_string(o.simulate_threads); },
+         Integer(&ServerOptions::simulate_threads, 0, 1024)},
+        {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
+         "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
+         [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
+         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+           if (value != "batch" && value != "normal")
+             return "'" + value + "' is not batch or normal";
+           o->batch_scheduling = value == "batch";
+           return std::nullopt;
+         }},
+        {"--log-requests", "RADALIGN_LOG_REQUESTS", "true|false",
+         "one logfmt line per request on stderr",
+         [](auto& o) { return std::string(o.log_requests ? "true" : "false"); },
+         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+           if (value == "true" || value == "1") {
+             o->log_requests = true;
+           } else if (value == "false" || value == "0") {
+             o->log_requests = false;
+           } else {
+             return "'" + value + "' is not true or false";
+           }
+           return std::nullopt;
+         }},
+    };
+    for (Flag& flag : ConnectionFlags()) all.push_back(std::move(flag));
+    return all;
+  }();
   return flags;
 }
 

@@ -26,6 +26,15 @@ struct ServerOptions {
   bool log_requests = true;                    // one logfmt line per request on stderr
   // The threads' Linux scheduling policy: SCHED_BATCH (true) or SCHED_OTHER. README "Operations".
   bool batch_scheduling = true;
+  // Connections (README "Overload", "Connections"). 0: the default that the descriptor limit
+  // allows.
+  int max_http_connections = 0;
+  std::uint64_t http_body_bytes_in_flight =
+      0;  // HTTP bodies being received; 0: 4 x max_message_bytes
+  double grpc_max_connection_idle_s = 120.0;      // gRPC: GOAWAY to a connection without calls
+  double grpc_max_connection_age_s = 3600.0;      // gRPC: GOAWAY to any connection this old, then
+  double grpc_max_connection_age_grace_s = 30.0;  // this long for its calls before closing it
+  std::uint64_t grpc_memory_quota_bytes = 1ull << 30;  // gRPC's grpc::ResourceQuota
 };
 
 struct ParsedCommandLine {

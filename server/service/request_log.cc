@@ -22,41 +22,87 @@ std::string Timestamp() {
   return buffer;
 }
 
-bool NeedsQuotes(std::string_view value) {
-  if (value.empty()) return true;
-  for (char c : value) {
-    if (c <= ' ' || c == '"' || c == '=' || c == '\\' || c == 0x7f) return true;
+// Client strings (a URL, a method, a content type in an error) are cut to this many bytes, so that
+// a 16 KB URL cannot make a 16 KB line.
+constexpr std::size_t kMaxValueBytes = 512;
+
+// The length of the well-formed UTF-8 sequence (RFC 3629) at the start of `text`, or 0.
+std::size_t Utf8SequenceLength(std::string_view text) {
+  const auto byte = [&](std::size_t i) { return static_cast<unsigned char>(text[i]); };
+  const unsigned char lead = byte(0);
+  if (lead < 0x80) return 1;
+  std::size_t length = 0;
+  unsigned char low = 0x80, high = 0xbf;  // the second byte's range
+  if (lead >= 0xc2 && lead <= 0xdf) {
+    length = 2;
+  } else if (lead >= 0xe0 && lead <= 0xef) {
+    length = 3;
+    if (lead == 0xe0) low = 0xa0;   // no overlong forms
+    if (lead == 0xed) high = 0x9f;  // no surrogates
+  } else if (lead >= 0xf0 && lead <= 0xf4) {
+    length = 4;
+    if (lead == 0xf0) low = 0x90;
+    if (lead == 0xf4) high = 0x8f;  // nothing past U+10FFFF
+  } else {
+    return 0;
   }
-  return false;
+  if (text.size() < length || byte(1) < low || byte(1) > high) return 0;
+  for (std::size_t i = 2; i < length; ++i) {
+    if ((byte(i) & 0xc0) != 0x80) return 0;
+  }
+  return length;
 }
 
+void AppendHexByte(std::string& out, unsigned char byte) {
+  constexpr char kHex[] = "0123456789abcdef";
+  out += "\\x";
+  out += kHex[byte >> 4];
+  out += kHex[byte & 0xf];
+}
+
+// `value` as one logfmt value: control characters, quotes, backslashes and bytes that are not
+// UTF-8 escaped (\n, \", \xff), quoted when it needs it, cut after kMaxValueBytes.
 void AppendValue(std::string& out, std::string_view value) {
-  if (!NeedsQuotes(value)) {
-    out += value;
+  std::string escaped;
+  bool quote = value.empty();
+  std::size_t i = 0;
+  for (; i < value.size() && i < kMaxValueBytes;) {
+    const char c = value[i];
+    const std::size_t length = Utf8SequenceLength(value.substr(i));
+    if (length > 1) {
+      escaped.append(value, i, length);
+      i += length;
+      continue;
+    }
+    ++i;
+    if (c == ' ' || c == '=') quote = true;
+    if (c == '"' || c == '\\') {
+      escaped += '\\';
+      escaped += c;
+    } else if (c == '\n') {
+      escaped += "\\n";
+    } else if (c == '\r') {
+      escaped += "\\r";
+    } else if (c == '\t') {
+      escaped += "\\t";
+    } else if (length == 0 || static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+      AppendHexByte(escaped, static_cast<unsigned char>(c));
+    } else {
+      escaped += c;
+      continue;
+    }
+    quote = true;
+  }
+  if (i < value.size()) {
+    escaped += "...(" + std::to_string(value.size()) + " bytes)";
+    quote = true;
+  }
+  if (!quote) {
+    out += escaped;
     return;
   }
   out += '"';
-  for (char c : value) {
-    switch (c) {
-      case '"':
-        out += "\\\"";
-        break;
-      case '\\':
-        out += "\\\\";
-        break;
-      case '\n':
-        out += "\\n";
-        break;
-      case '\r':
-        out += "\\r";
-        break;
-      case '\t':
-        out += "\\t";
-        break;
-      default:
-        out += (static_cast<unsigned char>(c) < 0x20) ? '?' : c;
-    }
-  }
+  out += escaped;
   out += '"';
 }
 

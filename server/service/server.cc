@@ -3,7 +3,11 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/resource_quota.h>
+#include <sys/resource.h>
 
+#include <algorithm>
+#include <limits>
 #include <thread>
 
 #include "service/grpc_service.h"
@@ -14,6 +18,50 @@ namespace {
 
 // After the drain time, how long the cancelled requests get to answer.
 constexpr std::chrono::seconds kCancelGrace{5};
+
+// gRPC 1.51 has no connection cap, and its acceptor stops for good after one EMFILE
+// (ARCHITECTURE.md, README "Connections"): the HTTP cap leaves it most of the descriptors.
+constexpr int kDefaultMaxHttpConnections = 10'000;
+constexpr int kDescriptorsPerHttpShare = 3;  // HTTP by default: a third of the limit at most
+
+int MaxHttpConnections(const ServerOptions& options) {
+  if (options.max_http_connections > 0) return options.max_http_connections;
+  rlimit limit{};
+  if (getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur == RLIM_INFINITY) {
+    return kDefaultMaxHttpConnections;
+  }
+  const auto share = static_cast<long long>(limit.rlim_cur) / kDescriptorsPerHttpShare;
+  return static_cast<int>(std::clamp<long long>(share, 1, kDefaultMaxHttpConnections));
+}
+
+std::chrono::milliseconds Milliseconds(double seconds) {
+  return std::chrono::milliseconds(static_cast<long long>(seconds * 1e3));
+}
+
+int MillisecondsArg(double seconds) {
+  return static_cast<int>(std::min<double>(seconds * 1e3, std::numeric_limits<int>::max()));
+}
+
+// Connections that hold a descriptor and no call are closed; clients that ping too often are
+// told off (GOAWAY after two strikes); gRPC's buffers are bounded by one quota.
+void SetConnectionLimits(const ServerOptions& options, grpc::ServerBuilder* builder) {
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS,
+                              MillisecondsArg(options.grpc_max_connection_idle_s));
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_MS,
+                              MillisecondsArg(options.grpc_max_connection_age_s));
+  builder->AddChannelArgument(GRPC_ARG_MAX_CONNECTION_AGE_GRACE_MS,
+                              MillisecondsArg(options.grpc_max_connection_age_grace_s));
+  // A connection that has not finished its HTTP/2 preface in the header time is closed.
+  builder->AddChannelArgument(GRPC_ARG_SERVER_HANDSHAKE_TIMEOUT_MS,
+                              MillisecondsArg(options.header_timeout_s));
+  constexpr int kMinPingIntervalMs = 10'000;  // a client's keepalive time may be as short
+  builder->AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                              kMinPingIntervalMs);
+  builder->AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  grpc::ResourceQuota quota("radalign-grpc");
+  quota.Resize(static_cast<std::size_t>(options.grpc_memory_quota_bytes));
+  builder->SetResourceQuota(quota);
+}
 
 }  // namespace
 
@@ -43,6 +91,7 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
   builder.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
   // gRPC sets SO_REUSEPORT by default, which would let a second server share the port silently.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  SetConnectionLimits(options, &builder);
   builder.RegisterService(server->service_.get());
   server->grpc_server_ = builder.BuildAndStart();
   if (server->grpc_server_ == nullptr || grpc_port == 0) {
@@ -54,11 +103,13 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
 
   HttpOptions http_options;
   http_options.body_limit_bytes = options.max_message_bytes;
-  http_options.header_timeout =
-      std::chrono::milliseconds(static_cast<long long>(options.header_timeout_s * 1e3));
-  http_options.read_timeout =
-      std::chrono::milliseconds(static_cast<long long>(options.read_timeout_s * 1e3));
+  http_options.header_timeout = Milliseconds(options.header_timeout_s);
+  http_options.read_timeout = Milliseconds(options.read_timeout_s);
   http_options.threads = options.http_threads;
+  http_options.max_connections = MaxHttpConnections(options);
+  http_options.body_bytes_in_flight = options.http_body_bytes_in_flight > 0
+                                          ? options.http_body_bytes_in_flight
+                                          : 4 * options.max_message_bytes;
   server->http_ = std::make_unique<HttpServer>(server->context_, http_options);
   auto http_port = server->http_->Listen(http_target->host, http_target->port);
   if (!http_port.ok()) {

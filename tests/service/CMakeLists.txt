@@ -4,3 +4,6 @@ radalign_add_test(service_test service_test.cc)
 target_link_libraries(service_test PRIVATE radalign::service)
 radalign_add_test(server_test server_test.cc)
 target_link_libraries(server_test PRIVATE radalign::service)
+# Hostile input without a socket: request framing (RFC 9112) and the escaping of logged strings.
+radalign_add_test(hostile_input_test hostile_input_test.cc)
+target_link_libraries(hostile_input_test PRIVATE radalign::service)

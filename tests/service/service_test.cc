@@ -98,6 +98,8 @@ TEST(ErrorMapping, HttpStatusHintsGiveTheirStatusAndKeepTheCode) {
       {ErrorCode::kResourceExhausted, api::HttpStatusHint::kPayloadTooLarge, 413, ""},
       {ErrorCode::kInvalidArgument, api::HttpStatusHint::kUnsupportedMediaType, 415, ""},
       {ErrorCode::kDeadlineExceeded, api::HttpStatusHint::kRequestTimeout, 408, ""},
+      {ErrorCode::kResourceExhausted, api::HttpStatusHint::kUriTooLong, 414, ""},
+      {ErrorCode::kResourceExhausted, api::HttpStatusHint::kHeaderFieldsTooLarge, 431, ""},
   };
   for (const Row& row : rows) {
     SCOPED_TRACE(row.http);
