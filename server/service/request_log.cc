@@ -22,8 +22,8 @@ std::string Timestamp() {
   return buffer;
 }
 
-// Client strings (a URL, a method, a content type in an error) are cut to this many bytes, so that
-// a 16 KB URL cannot make a 16 KB line.
+// Client strings (a URL, a method, a content type in an error) are cut once their escaped text
+// reaches this many bytes, so that a 16 KB URL cannot make a 16 KB line.
 constexpr std::size_t kMaxValueBytes = 512;
 
 // The length of the well-formed UTF-8 sequence (RFC 3629) at the start of `text`, or 0.
@@ -61,12 +61,12 @@ void AppendHexByte(std::string& out, unsigned char byte) {
 }
 
 // `value` as one logfmt value: control characters, quotes, backslashes and bytes that are not
-// UTF-8 escaped (\n, \", \xff), quoted when it needs it, cut after kMaxValueBytes.
+// UTF-8 escaped (\n, \", \xff), quoted when it needs it, cut at kMaxValueBytes of escaped text.
 void AppendValue(std::string& out, std::string_view value) {
   std::string escaped;
   bool quote = value.empty();
   std::size_t i = 0;
-  for (; i < value.size() && i < kMaxValueBytes;) {
+  for (; i < value.size() && escaped.size() < kMaxValueBytes;) {
     const char c = value[i];
     const std::size_t length = Utf8SequenceLength(value.substr(i));
     if (length > 1) {

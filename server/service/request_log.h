@@ -3,7 +3,7 @@
 //   code=OK duration_ms=3.412 samples=1200 evaluations=311 bytes_in=151234 bytes_out=712
 // Lines are written with one write(2) each, so that concurrent requests do not interleave. Values
 // come from clients too: bytes that are not printable UTF-8 are escaped (\x00, \n, \"), and a value
-// is cut after 512 bytes with its length noted ("...(16384 bytes)").
+// is cut after 512 bytes of escaped text, with its length noted ("...(16384 bytes)").
 #pragma once
 
 #include <string>
