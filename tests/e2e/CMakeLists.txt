@@ -11,6 +11,16 @@ add_test(NAME e2e_test
                  --vectors ${RADALIGN_VECTORS_DIR} --proto ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(e2e_test PROPERTIES TIMEOUT 300)
 
+# Hostile input and connections over raw sockets (issue 11): HTTP framing, one row per case; caps,
+# descriptor limits, accept back-off, idle gRPC connections, the memory of announced bodies.
+add_test(NAME http_protocol_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/http_protocol_test.py
+                 --server $<TARGET_FILE:radalign-server>)
+add_test(NAME connections_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/connections_test.py
+                 --server $<TARGET_FILE:radalign-server>)
+set_tests_properties(http_protocol_test connections_test PROPERTIES TIMEOUT 120)
+
 # The container (docker/): the manifests must agree with each other and the Dockerfile; the image is
 # built and run with podman and checked over both transports. Both exit 77 (skipped) when their tools
 # are missing. The container test takes minutes cold, so it starts first (COST) and runs beside the rest.

@@ -80,6 +80,8 @@ class RawServer:
             except subprocess.TimeoutExpired:
                 self.proc.kill()
                 self.proc.wait()
+        self.proc.stdout.close()
+        self.log_dir.cleanup()
 
 
 def read_head(sock, deadline_s=1.0):
