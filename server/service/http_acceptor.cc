@@ -1,6 +1,7 @@
 #include "service/http_acceptor.h"
 
 #include <algorithm>
+#include <array>
 #include <string_view>
 #include <utility>
 
@@ -72,9 +73,12 @@ void HttpAcceptor::OnAccept(const error_code& accept_ec, Socket socket) {
   back_off_ = std::chrono::milliseconds(0);
   error_code ec;
   if (callbacks_.connections() >= max_connections_) {
-    // One non-blocking send, which any socket buffer takes whole.
+    // One non-blocking send, which any socket buffer takes whole. What the client has sent by now
+    // is read first: closing with unread bytes would reset the connection, and the 503 be lost.
     socket.non_blocking(true, ec);
     socket.send(net::buffer(kTooManyConnections.data(), kTooManyConnections.size()), 0, ec);
+    std::array<char, 4096> discard;
+    for (int reads = 0; reads < 4 && socket.receive(net::buffer(discard), 0, ec) > 0;) ++reads;
     socket.shutdown(tcp::socket::shutdown_both, ec);
     socket.close(ec);
   } else {

@@ -20,7 +20,7 @@ namespace {
 constexpr std::chrono::seconds kCancelGrace{5};
 
 // gRPC 1.51 has no connection cap, and its acceptor stops for good after one EMFILE
-// (ARCHITECTURE.md, README "Connections"): the HTTP cap leaves it most of the descriptors.
+// (README "Connections"): the HTTP cap leaves it most of the descriptors.
 constexpr int kDefaultMaxHttpConnections = 10'000;
 constexpr int kDescriptorsPerHttpShare = 3;  // HTTP by default: a third of the limit at most
 
