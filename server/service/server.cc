@@ -12,6 +12,7 @@
 
 #include "service/grpc_service.h"
 #include "service/http_server.h"
+#include "service/request_log.h"
 
 namespace radalign::service {
 namespace {
@@ -25,13 +26,22 @@ constexpr int kDefaultMaxHttpConnections = 10'000;
 constexpr int kDescriptorsPerHttpShare = 3;  // HTTP by default: a third of the limit at most
 
 int MaxHttpConnections(const ServerOptions& options) {
-  if (options.max_http_connections > 0) return options.max_http_connections;
   rlimit limit{};
   if (getrlimit(RLIMIT_NOFILE, &limit) != 0 || limit.rlim_cur == RLIM_INFINITY) {
-    return kDefaultMaxHttpConnections;
+    return options.max_http_connections > 0 ? options.max_http_connections
+                                            : kDefaultMaxHttpConnections;
   }
   const auto share = static_cast<long long>(limit.rlim_cur) / kDescriptorsPerHttpShare;
-  return static_cast<int>(std::clamp<long long>(share, 1, kDefaultMaxHttpConnections));
+  if (options.max_http_connections == 0) {
+    return static_cast<int>(std::clamp<long long>(share, 1, kDefaultMaxHttpConnections));
+  }
+  if (options.max_http_connections > share) {
+    LogEvent("warning", "--max-http-connections " + std::to_string(options.max_http_connections) +
+                            " is over a third of the descriptor limit (" +
+                            std::to_string(limit.rlim_cur) +
+                            "): gRPC stops accepting for good if descriptors run out");
+  }
+  return options.max_http_connections;
 }
 
 std::chrono::milliseconds Milliseconds(double seconds) {

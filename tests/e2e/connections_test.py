@@ -75,6 +75,21 @@ def cpu_seconds_over(server, seconds):
     return server.cpu_seconds() - before
 
 
+def closed_within(sock, seconds):
+    """True if the server closes the connection within the time; what it sends is dropped."""
+    sock.settimeout(0.5)
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            if sock.recv(65536) == b"":
+                return True
+        except socket.timeout:
+            pass
+        except ConnectionResetError:
+            return True
+    return False
+
+
 def wait_for(predicate, timeout_s, step_s=0.05):
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -136,6 +151,7 @@ class ConnectionsTest(unittest.TestCase):
         flood = open_connections(server, 200)
         self.addCleanup(close_all, flood)
         self.assertTrue(wait_for(lambda: "backing off" in server.stderr(), 3), server.stderr())
+        self.assertIn("over a third of the descriptor limit", server.stderr())
         self.assertLess(cpu_seconds_over(server, 1.0), 0.3, "the accept loop spins")
         close_all(flood)
         self.assertTrue(wait_for(lambda: healthz(server, ANSWER_WITHIN_S) == 200, 5))
@@ -149,17 +165,15 @@ class ConnectionsTest(unittest.TestCase):
         self.addCleanup(silent.close)
         for what, sock in (("after the preface and SETTINGS", preface), ("silent", silent)):
             with self.subTest(what):
-                sock.settimeout(1)
-                deadline = time.monotonic() + 6
-                closed = False
-                while time.monotonic() < deadline and not closed:
-                    try:
-                        closed = sock.recv(65536) == b""
-                    except socket.timeout:
-                        pass
-                    except ConnectionResetError:
-                        closed = True
-                self.assertTrue(closed, "still open after 6 s")
+                self.assertTrue(closed_within(sock, 6), "still open after 6 s")
+
+    def test_old_grpc_connections_are_closed_after_their_grace(self):
+        server = self.start("--grpc-max-connection-age-s", "1",
+                            "--grpc-max-connection-age-grace-s", "1")
+        sock = socket.create_connection(("127.0.0.1", server.grpc_port), timeout=5)
+        self.addCleanup(sock.close)
+        sock.sendall(HTTP2_PREFACE + HTTP2_EMPTY_SETTINGS)
+        self.assertTrue(closed_within(sock, 6), "still open after 6 s")
 
     def test_an_announced_body_costs_memory_only_as_it_arrives(self):
         body_limit = 16 << 20
