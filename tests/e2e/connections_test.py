@@ -175,6 +175,20 @@ class ConnectionsTest(unittest.TestCase):
         sock.sendall(HTTP2_PREFACE + HTTP2_EMPTY_SETTINGS)
         self.assertTrue(closed_within(sock, 6), "still open after 6 s")
 
+    def test_a_ping_flood_gets_a_goaway_and_a_close(self):
+        server = self.start()
+        sock = socket.create_connection(("127.0.0.1", server.grpc_port), timeout=5)
+        self.addCleanup(sock.close)
+        ping = b"\x00\x00\x08\x06\x00\x00\x00\x00\x00" + b"\x00" * 8  # PING, stream 0
+        sock.sendall(HTTP2_PREFACE + HTTP2_EMPTY_SETTINGS)
+        for _ in range(5):  # bounded: two strikes are allowed
+            try:
+                sock.sendall(ping)
+            except (BrokenPipeError, ConnectionResetError):
+                break
+            time.sleep(0.05)
+        self.assertTrue(closed_within(sock, 3), "still open after a ping flood")
+
     def test_an_announced_body_costs_memory_only_as_it_arrives(self):
         body_limit = 16 << 20
         server = self.start("--max-message-bytes", str(body_limit))
