@@ -267,9 +267,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     ReadChunkedBody();
   }
 
-  // The body's buffer doubles (from 64 KB) as its bytes arrive, so that a header announcing 64 MB
-  // costs nothing until 64 MB come; with room for the JSON parser's padding at its full length
-  // (it then reads the body where it is). Zeroed once per byte of capacity.
+  // The body's buffer grows as its bytes arrive: to what the socket holds, and at least doubling
+  // (from 64 KB), so that a header announcing 64 MB costs nothing until 64 MB come, and a body
+  // already received takes one allocation; with room for the JSON parser's padding at its full
+  // length (it then reads the body where it is). Zeroed once per byte of capacity.
   void ReadFixedBody(std::size_t length) {
     std::string& body = parser_->get().body();
     if (body_received_ == length) {
@@ -277,7 +278,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       return OnBody({});
     }
     if (body_received_ == body.size()) {
-      const std::size_t size = std::min(length, std::max(2 * body.size(), kBodyReadBytes));
+      beast::error_code ec;
+      const std::size_t arrived = body_received_ + stream_.socket().available(ec);
+      const std::size_t size =
+          std::min(length, std::max({2 * body.size(), kBodyReadBytes, arrived}));
       const std::size_t padding = size == length ? api::kJsonPadding_bytes : 0;
       if (!HoldBodyBytes(size + padding)) return OnBody(kBodiesInFlightFull);
       body.reserve(size + padding);
@@ -306,17 +310,12 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
 
   // Counts this request's body buffer, now `bytes`, against the server's bound.
   bool HoldBodyBytes(std::size_t bytes) {
-    if (bytes <= held_body_bytes_) return true;
-    const std::uint64_t more = bytes - held_body_bytes_;
-    if (!server_->HoldBodyBytes(more)) return false;
-    held_body_bytes_ = bytes;
+    if (bytes > held_body_bytes_ && !server_->HoldBodyBytes(bytes - held_body_bytes_)) return false;
+    held_body_bytes_ = std::max<std::uint64_t>(held_body_bytes_, bytes);
     return true;
   }
 
-  void ReleaseBodyBytes() {
-    server_->ReleaseBodyBytes(held_body_bytes_);
-    held_body_bytes_ = 0;
-  }
+  void ReleaseBodyBytes() { server_->ReleaseBodyBytes(std::exchange(held_body_bytes_, 0)); }
 
   void OnBody(beast::error_code ec) {
     ++body_generation_;
