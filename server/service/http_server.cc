@@ -283,7 +283,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       const std::size_t size =
           std::min(length, std::max({2 * body.size(), kBodyReadBytes, arrived}));
       const std::size_t padding = size == length ? api::kJsonPadding_bytes : 0;
-      if (!HoldBodyBytes(size + padding)) return OnBody(kBodiesInFlightFull);
+      if (!HoldBodyBytes(size)) return OnBody(kBodiesInFlightFull);
       body.reserve(size + padding);
       body.resize(size);
     }
@@ -325,8 +325,9 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (!ec) return Dispatch();
     keep_alive_ = false;
     linger_ = true;
-    if (ec == http::error::body_limit)
+    if (ec == http::error::body_limit) {
       return RespondError(BodyTooLarge(options().body_limit_bytes));
+    }
     if (ec == kBodiesInFlightFull) {
       return RespondError(BodiesInFlightOver(options().body_bytes_in_flight));
     }

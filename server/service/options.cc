@@ -265,6 +265,13 @@ api::Result<ParsedCommandLine> ParseCommandLine(const std::vector<std::string>& 
       return api::InvalidArgument(name + ": " + *reason);
     }
   }
+  const ServerOptions& o = parsed.options;
+  if (o.http_body_bytes_in_flight != 0 && o.http_body_bytes_in_flight < o.max_message_bytes) {
+    return api::InvalidArgument(
+        "--http-body-bytes-in-flight: " + std::to_string(o.http_body_bytes_in_flight) +
+        " is below --max-message-bytes (" + std::to_string(o.max_message_bytes) +
+        "): the largest body could never be received");
+  }
   return parsed;
 }
 

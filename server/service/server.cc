@@ -44,10 +44,6 @@ int MaxHttpConnections(const ServerOptions& options) {
   return options.max_http_connections;
 }
 
-std::chrono::milliseconds Milliseconds(double seconds) {
-  return std::chrono::milliseconds(static_cast<long long>(seconds * 1e3));
-}
-
 int MillisecondsArg(double seconds) {
   return static_cast<int>(std::min<double>(seconds * 1e3, std::numeric_limits<int>::max()));
 }
@@ -113,8 +109,10 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
 
   HttpOptions http_options;
   http_options.body_limit_bytes = options.max_message_bytes;
-  http_options.header_timeout = Milliseconds(options.header_timeout_s);
-  http_options.read_timeout = Milliseconds(options.read_timeout_s);
+  http_options.header_timeout =
+      std::chrono::milliseconds(static_cast<long long>(options.header_timeout_s * 1e3));
+  http_options.read_timeout =
+      std::chrono::milliseconds(static_cast<long long>(options.read_timeout_s * 1e3));
   http_options.threads = options.http_threads;
   http_options.max_connections = MaxHttpConnections(options);
   http_options.body_bytes_in_flight = options.http_body_bytes_in_flight > 0

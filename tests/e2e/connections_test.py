@@ -106,12 +106,14 @@ class ConnectionsTest(unittest.TestCase):
         return server
 
     def test_a_new_client_is_answered_beside_1000_idle_and_200_half_sent(self):
-        # At a soft limit of 1024 the server would run out of descriptors; it raises it to the hard one.
+        # At a soft limit of 1024 the server would run out of descriptors; it raises it to the
+        # hard one.
         raise_own_descriptor_limit(1400)
         server = self.start(nofile=(1024, 4096))
         idle = open_connections(server, 1000)
         self.addCleanup(close_all, idle)
-        half_headers = open_connections(server, 100, b"POST /v1/alignment:fit HTTP/1.1\r\nHost: t\r\n")
+        half_headers = open_connections(server, 100,
+                                        b"POST /v1/alignment:fit HTTP/1.1\r\nHost: t\r\n")
         self.addCleanup(close_all, half_headers)
         half_bodies = open_connections(server, 100, FIT_HEAD % 1000 + b"{")
         self.addCleanup(close_all, half_bodies)
@@ -203,7 +205,8 @@ class ConnectionsTest(unittest.TestCase):
     def test_bodies_in_flight_are_bounded(self):
         server = self.start("--max-message-bytes", str(1 << 20),
                             "--http-body-bytes-in-flight", str(3 << 19))  # 1.5 MB
-        part = b"[" * (700 << 10)  # 700 KB of a 1 MB body each: the buffers hold 1 MB each
+        # 700 KB of a 1 MB body each: each buffer holds 1 MB, and 1.5 MB in flight takes one.
+        part = b"[" * (700 << 10)
         first = open_connections(server, 1, FIT_HEAD % (1 << 20) + part)
         self.addCleanup(close_all, first)
         time.sleep(0.2)

@@ -1,5 +1,6 @@
 // What a hostile or buggy client can send that the HTTP server refuses before any body byte
-// (CheckFraming, HeaderTooLarge), and what the request log makes of the strings it echoes.
+// (CheckFraming, HeaderTooLarge), what the request log makes of the strings it echoes, and the
+// settings that bound connections.
 #include <gtest/gtest.h>
 
 #include <string>
@@ -7,6 +8,7 @@
 
 #include "service/error_mapping.h"
 #include "service/http_router.h"
+#include "service/options.h"
 #include "service/request_log.h"
 
 namespace radalign::service {
@@ -83,6 +85,25 @@ TEST(LogLine, CutsALongValueAndSaysHowLongItWas) {
   LogLine line;
   line.Add("route", url).Add("error", "no route for GET /" + url);
   EXPECT_LT(line.text().size(), 1300u);
+}
+
+TEST(ConnectionOptions, BodiesInFlightMustHoldTheLargestBody) {
+  const auto no_environment = [](const std::string&) -> std::optional<std::string> {
+    return std::nullopt;
+  };
+  const auto defaults = ParseCommandLine({}, no_environment);
+  ASSERT_TRUE(defaults.ok());
+  EXPECT_EQ(defaults->options.http_body_bytes_in_flight, 0u);  // 4 x the message limit
+  EXPECT_EQ(defaults->options.max_http_connections, 0);        // from the descriptor limit
+  const auto refused = ParseCommandLine(
+      {"--max-message-bytes", "2048", "--http-body-bytes-in-flight", "2047"}, no_environment);
+  ASSERT_FALSE(refused.ok());
+  EXPECT_NE(refused.error().message.find("--http-body-bytes-in-flight"), std::string::npos);
+  EXPECT_TRUE(
+      ParseCommandLine({"--max-message-bytes", "2048", "--http-body-bytes-in-flight", "2048",
+                        "--max-http-connections", "5", "--grpc-max-connection-idle-s", "0.5"},
+                       no_environment)
+          .ok());
 }
 
 }  // namespace
