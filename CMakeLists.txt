@@ -15,7 +15,10 @@ find_package(Threads REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
-find_package(simdjson CONFIG REQUIRED)
+# Exactly Debian 12's simdjson: the JSON number reader (api/json/number_reader.cc) rounds with
+# simdjson's internal compute_float_64 and its power table bounds, so that a column read straight
+# from the text gives the values simdjson's own parser gives; internals may change in any release.
+find_package(simdjson 3.0.1 EXACT CONFIG REQUIRED)
 
 option(RADALIGN_WERROR "Treat the project's warnings as errors (on in CI)" OFF)
 set(RADALIGN_SANITIZE "" CACHE STRING

@@ -1,23 +1,25 @@
 // proto3 JSON for the API layer (API.md: HTTP bodies and CLI files are the proto3 JSON mapping).
 //
 // ParseJson is simdjson (On-Demand) driven by the message's descriptors, so it serves any message
-// and a schema change needs no change here. It reads what protobuf 3.21's JsonStringToMessage
-// reads, into an equal message (tests/api/fast_json_test.cc holds the two side by side), about ten
-// times as fast (BENCHMARKS.md, "JSON parse and print"):
+// built of the constructs radalign.v1 uses (api/json/schema_support.h: messages, repeated fields,
+// enums, doubles, integers, bools, strings) and a schema change within them needs no change here;
+// a field of any other kind (a map, a oneof, a well-known type, bytes, a float, ...) is refused
+// with kUnimplemented, by ParseJson and PrintJson alike. It reads what protobuf 3.21's
+// JsonStringToMessage reads, into an equal message (tests/api/json/parse_test.cc holds the two side
+// by side), about ten times as fast (BENCHMARKS.md, "JSON parse and print"):
 //   - both names of a field, lowerCamelCase json_name and the proto name; an unknown field is an
-//     error; null is the field's default (a google.protobuf.Value holds it);
-//   - double and float: numbers, "NaN", "Infinity", "-Infinity" and numeric strings (C strtod,
-//     as protobuf); a number beyond a double's range, or one that rounds to infinity as a float,
-//     is an error; "-0" is the integer zero, so +0.0, as in protobuf;
+//     error; null is the field's default;
+//   - doubles: numbers, "NaN", "Infinity", "-Infinity" and numeric strings (C strtod, as
+//     protobuf); a number beyond a double's range is an error; "-0" is the integer zero, so +0.0,
+//     as in protobuf;
 //   - integers: numbers (a double only if integral) and decimal strings, range checked; enums by
 //     name, by number (any int32: proto3 enums are open) or by a declared number as a string;
-//   - a key given twice: the later value wins, messages merge, repeated fields append, a map key
-//     replaces; within one map object, or for two fields of a oneof, it is an error;
+//   - a key given twice: the later value wins, messages merge, repeated fields append;
 //   - at most 100 nested objects; nothing after the top-level object; UTF-8 checked.
 // Stricter than protobuf 3.21, which accepts these (each pinned in StricterThanProtobuf...):
 //   - what is not RFC 8259 JSON: trailing commas, single quotes, bare keys, unknown escapes
 //     such as \q, raw control characters in strings, numbers like 5. .5 -.5 00.5 0x1.8;
-//   - a bool is true or false, not the strings "true", "yes", "1", ... (also as map keys);
+//   - a bool is true or false, not the strings "true", "yes", "1", ...;
 //   - a repeated field is an array of non-null values: protobuf drops a null element (which
 //     would shift a track's columns), wraps a lone value or object in an array and flattens
 //     nested arrays;
@@ -27,7 +29,7 @@
 // "invalid JSON at byte 812: ..." (with the path of the field it was in, when there is one).
 //
 // PrintJson writes what protobuf 3.21's MessageToJsonString writes, byte for byte, about five
-// times as fast; only the order of map entries may differ (api/json_print.cc).
+// times as fast (api/json/json_print.cc).
 #pragma once
 
 #include <google/protobuf/message.h>
@@ -41,6 +43,7 @@
 namespace radalign::api {
 
 // Replaces `message` with the parsed value; std::nullopt on success. On error `message` is empty.
+// Documents up to 16 MiB reuse a parser per thread (api/json/thread_parser.cc).
 std::optional<Error> ParseJson(std::string_view json, google::protobuf::Message* message);
 
 // The parser reads up to this many bytes past the end of the text.

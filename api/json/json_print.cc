@@ -3,23 +3,18 @@
 // else default), at several times its speed (BENCHMARKS.md, "JSON parse and print"). The parts of
 // protobuf's output this mirrors:
 //   - fields in field-number order, the present ones only (Reflection::ListFields), lowerCamelCase
-//     json_name; enums by name, unknown numbers as numbers, google.protobuf.NullValue as null;
-//     64-bit integers as strings; bytes as padded base64;
-//   - doubles as "%.15g" when that reads back exactly, else "%.17g" (SimpleDtoa), floats as "%.6g"
-//     or "%.9g" (SimpleFtoa); "NaN", "Infinity", "-Infinity" as strings;
+//     json_name; enums by name, unknown numbers as numbers; 64-bit integers as strings;
+//   - doubles as "%.15g" when that reads back exactly, else "%.17g" (SimpleDtoa); "NaN",
+//     "Infinity", "-Infinity" as strings;
 //   - strings escaped as JsonEscaping::Escape does (control and some invisible characters, '<'
 //     and '>' as \uXXXX; bytes that are not UTF-8 dropped);
 //   - pretty: one space of indent per level, a newline after a top-level object.
-// Well-known types with a JSON form of their own (Timestamp, Struct, wrappers, ...) are printed by
-// protobuf itself. Map entries come in the order of the map's repeated view, which can differ from
-// protobuf's (it follows its hash map's order); JSON gives member order no meaning.
+// A field the codec does not handle (api/json/schema_support.h: maps, oneofs, well-known types,
+// bytes, floats, ...) is refused with kUnimplemented.
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/reflection.h>
-#include <google/protobuf/stubs/strutil.h>
-#include <google/protobuf/util/json_util.h>
 
 #include <algorithm>
-#include <cerrno>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -30,7 +25,7 @@
 #include <vector>
 
 #include "api/json/json.h"
-#include "api/json/well_known_json.h"
+#include "api/json/schema_support.h"
 
 namespace radalign::api {
 namespace {
@@ -74,30 +69,22 @@ std::size_t FormatG(bool negative, std::string_view digits, int exponent, int pr
   return static_cast<std::size_t>(p - out);
 }
 
-// SimpleDtoa's check: strtod gives the value back. SimpleFtoa's: strtof gives it back without
-// setting errno (safe_strtof), so an underflowing float fails it.
+// SimpleDtoa's check: strtod gives the value back.
 bool ReadsBack(double value, char* begin, char* end) {
   *end = '\0';
   return std::strtod(begin, nullptr) == value;
 }
-bool ReadsBack(float value, char* begin, char* end) {
-  *end = '\0';
-  errno = 0;
-  const float back = std::strtof(begin, nullptr);
-  return errno == 0 && back == value;
-}
 
-// protobuf's SimpleDtoa (kShort = 15, kLong = 17) and SimpleFtoa (6, 9): "%.{kShort}g" if that
-// reads back as the same value, else "%.{kLong}g". From the shortest round-trip digits (n of them):
+// protobuf's SimpleDtoa: "%.{kShort}g" (15) if that reads back as the same value, else
+// "%.{kLong}g" (17). From the shortest round-trip digits (n of them):
 // n <= kShort means "%.{kShort}g" prints exactly those digits (for a normal number, half an ulp is
 // less than half a unit of the kShort-th digit, so rounding to kShort digits lands on them);
 // n == kLong means "%.{kLong}g" does (the shortest of that length is the nearest); in between,
 // "%.{kLong}g" has digits beyond the shortest ones and std::to_chars writes them.
-template <class Float, int kShort, int kLong>
-std::size_t FormatShortOrLong(Float value, char* out) {
-  if (value != 0 && std::abs(value) < 2 * std::numeric_limits<Float>::min()) {
-    // Subnormal or nearly: the argument above needs a full significand, and SimpleFtoa's strtof
-    // check fails on underflow. Do as protobuf does.
+std::size_t FormatShortOrLong(double value, char* out) {
+  constexpr int kShort = 15, kLong = 17;
+  if (value != 0 && std::abs(value) < 2 * std::numeric_limits<double>::min()) {
+    // Subnormal or nearly: the argument above needs a full significand. Do as protobuf does.
     char* end = std::to_chars(out, out + 48, value, std::chars_format::general, kShort).ptr;
     if (!ReadsBack(value, out, end)) {
       end = std::to_chars(out, out + 48, value, std::chars_format::general, kLong).ptr;
@@ -143,18 +130,7 @@ void AppendDouble(double value, std::string* out) {
     out->append(value > 0 ? "\"Infinity\"" : "\"-Infinity\"");
   } else {
     char buffer[48];
-    out->append(buffer, FormatShortOrLong<double, 15, 17>(value, buffer));
-  }
-}
-
-void AppendFloat(float value, std::string* out) {
-  if (std::isnan(value)) {
-    out->append("\"NaN\"");
-  } else if (std::isinf(value)) {
-    out->append(value > 0 ? "\"Infinity\"" : "\"-Infinity\"");
-  } else {
-    char buffer[48];
-    out->append(buffer, FormatShortOrLong<float, 6, 9>(value, buffer));
+    out->append(buffer, FormatShortOrLong(value, buffer));
   }
 }
 
@@ -289,8 +265,8 @@ class Printer {
     if (pretty_) out_->push_back('\n');
     return true;
   }
+  // Why PrintRoot failed: a field the codec does not handle.
   const std::string& error() const { return error_; }
-  bool needs_protobuf() const { return needs_protobuf_; }
 
  private:
   void NewLine() {
@@ -316,22 +292,19 @@ class Printer {
   }
 
   bool PrintMessage(const Message& message) {
-    if (HasOwnJsonForm(message.GetDescriptor())) return PrintSpecial(message);
     std::vector<const FieldDescriptor*> fields;
     message.GetReflection()->ListFields(message, &fields);
     out_->push_back('{');
     ++depth_;
     bool first = true;
     for (const FieldDescriptor* field : fields) {
-      if (field->is_extension()) {
-        needs_protobuf_ = true;  // proto2 extensions: protobuf prints the whole message
+      if (const std::string reason = json::UnsupportedConstruct(field); !reason.empty()) {
+        error_ = json::UnsupportedFieldText(field, reason);
         return false;
       }
       Next(&first);
       Key(field->json_name());
-      if (field->is_map()) {
-        if (!PrintMap(message, field)) return false;
-      } else if (field->is_repeated()) {
+      if (field->is_repeated()) {
         if (!PrintRepeated(message, field)) return false;
       } else if (!PrintSingular(message, field)) {
         return false;
@@ -346,9 +319,6 @@ class Printer {
     switch (field->cpp_type()) {
       case FieldDescriptor::CPPTYPE_DOUBLE:
         AppendDouble(r->GetDouble(message, field), out_);
-        return true;
-      case FieldDescriptor::CPPTYPE_FLOAT:
-        AppendFloat(r->GetFloat(message, field), out_);
         return true;
       case FieldDescriptor::CPPTYPE_INT32:
         AppendInteger(r->GetInt32(message, field), false, out_);
@@ -369,10 +339,12 @@ class Printer {
         AppendEnum(field, r->GetEnumValue(message, field));
         return true;
       case FieldDescriptor::CPPTYPE_STRING:
-        AppendStringField(field, r->GetString(message, field));
+        AppendString(r->GetString(message, field), out_);
         return true;
       case FieldDescriptor::CPPTYPE_MESSAGE:
         return PrintMessage(r->GetMessage(message, field));
+      case FieldDescriptor::CPPTYPE_FLOAT:
+        break;  // refused in PrintMessage (schema_support.h)
     }
     return true;
   }
@@ -396,10 +368,8 @@ class Printer {
       Next(&first);
       switch (field->cpp_type()) {
         case FieldDescriptor::CPPTYPE_DOUBLE:
-          break;  // above
         case FieldDescriptor::CPPTYPE_FLOAT:
-          AppendFloat(r->GetRepeatedFloat(message, field, i), out_);
-          break;
+          break;  // above; refused in PrintMessage
         case FieldDescriptor::CPPTYPE_INT32:
           AppendInteger(r->GetRepeatedInt32(message, field, i), false, out_);
           break;
@@ -419,7 +389,7 @@ class Printer {
           AppendEnum(field, r->GetRepeatedEnumValue(message, field, i));
           break;
         case FieldDescriptor::CPPTYPE_STRING:
-          AppendStringField(field, r->GetRepeatedString(message, field, i));
+          AppendString(r->GetRepeatedString(message, field, i), out_);
           break;
         case FieldDescriptor::CPPTYPE_MESSAGE:
           if (!PrintMessage(r->GetRepeatedMessage(message, field, i))) return false;
@@ -430,53 +400,7 @@ class Printer {
     return true;
   }
 
-  bool PrintMap(const Message& message, const FieldDescriptor* field) {
-    const Reflection* r = message.GetReflection();
-    const FieldDescriptor* key_field = field->message_type()->map_key();
-    const FieldDescriptor* value_field = field->message_type()->map_value();
-    out_->push_back('{');
-    ++depth_;
-    bool first = true;
-    for (int i = 0; i < r->FieldSize(message, field); ++i) {
-      const Message& entry = r->GetRepeatedMessage(message, field, i);
-      const Reflection* er = entry.GetReflection();
-      Next(&first);
-      std::string key;
-      switch (key_field->cpp_type()) {
-        case FieldDescriptor::CPPTYPE_STRING:
-          key = er->GetString(entry, key_field);
-          break;
-        case FieldDescriptor::CPPTYPE_BOOL:
-          key = er->GetBool(entry, key_field) ? "true" : "false";
-          break;
-        case FieldDescriptor::CPPTYPE_INT32:
-          key = std::to_string(er->GetInt32(entry, key_field));
-          break;
-        case FieldDescriptor::CPPTYPE_INT64:
-          key = std::to_string(er->GetInt64(entry, key_field));
-          break;
-        case FieldDescriptor::CPPTYPE_UINT32:
-          key = std::to_string(er->GetUInt32(entry, key_field));
-          break;
-        case FieldDescriptor::CPPTYPE_UINT64:
-          key = std::to_string(er->GetUInt64(entry, key_field));
-          break;
-        default:
-          break;
-      }
-      AppendString(key, out_);
-      out_->append(pretty_ ? ": " : ":");
-      if (!PrintSingular(entry, value_field)) return false;
-    }
-    Close('}', first);
-    return true;
-  }
-
   void AppendEnum(const FieldDescriptor* field, int number) {
-    if (field->enum_type()->full_name() == "google.protobuf.NullValue") {
-      out_->append("null");
-      return;
-    }
     if (const auto* value = field->enum_type()->FindValueByNumber(number)) {
       out_->push_back('"');
       out_->append(value->name());
@@ -486,68 +410,25 @@ class Printer {
     }
   }
 
-  void AppendStringField(const FieldDescriptor* field, const std::string& value) {
-    if (field->type() == FieldDescriptor::TYPE_BYTES) {
-      std::string base64;
-      google::protobuf::Base64Escape(value, &base64);
-      out_->push_back('"');
-      out_->append(base64);
-      out_->push_back('"');
-    } else {
-      AppendString(value, out_);
-    }
-  }
-
-  // protobuf prints the well-known type; its lines take the indent of where it lands.
-  bool PrintSpecial(const Message& message) {
-    google::protobuf::util::JsonPrintOptions options;
-    options.add_whitespace = pretty_;
-    std::string json;
-    const auto status = google::protobuf::util::MessageToJsonString(message, &json, options);
-    if (!status.ok()) {
-      error_ = std::string(status.message().data(), status.message().size());
-      return false;
-    }
-    if (!json.empty() && json.back() == '\n') json.pop_back();
-    for (const char c : json) {
-      out_->push_back(c);
-      if (c == '\n') out_->append(static_cast<std::size_t>(depth_), ' ');
-    }
-    return true;
-  }
-
   bool pretty_;
   std::string* out_;
   int depth_ = 0;
   std::string error_;
-  bool needs_protobuf_ = false;
 };
-
-Result<std::string> ProtobufPrint(const Message& message, bool pretty) {
-  google::protobuf::util::JsonPrintOptions options;
-  options.add_whitespace = pretty;
-  std::string out;
-  const auto status = google::protobuf::util::MessageToJsonString(message, &out, options);
-  if (!status.ok()) {
-    return Error{ErrorCode::kInternal,
-                 "printing JSON: " + std::string(status.message().data(), status.message().size())};
-  }
-  return out;
-}
 
 }  // namespace
 
 Result<std::string> PrintJson(const Message& message, JsonStyle style) {
-  const bool pretty = style == JsonStyle::kPretty;
-  // At the top level a well-known type is protobuf's to print, newline and all.
-  if (HasOwnJsonForm(message.GetDescriptor())) return ProtobufPrint(message, pretty);
+  if (const std::string reason = json::UnsupportedMessage(message.GetDescriptor());
+      !reason.empty()) {
+    return Error{ErrorCode::kUnimplemented, "printing JSON: " + json::NotSupportedText(reason)};
+  }
   std::string out;
   // About 2.5 bytes of JSON per byte of binary for columns of doubles; saves the regrowth copies.
   out.reserve(message.ByteSizeLong() * 5 / 2 + 64);
-  Printer printer(pretty, &out);
+  Printer printer(style == JsonStyle::kPretty, &out);
   if (printer.PrintRoot(message)) return out;
-  if (printer.needs_protobuf()) return ProtobufPrint(message, pretty);
-  return Error{ErrorCode::kInternal, "printing JSON: " + printer.error()};
+  return Error{ErrorCode::kUnimplemented, "printing JSON: " + printer.error()};
 }
 
 }  // namespace radalign::api
