@@ -17,7 +17,7 @@ target_link_libraries(radalign_json_test_support
   PRIVATE simdjson::simdjson radalign::warnings)
 
 radalign_add_test(json_number_reader_test number_reader_test.cc)
-target_link_libraries(json_number_reader_test PRIVATE radalign_json_test_support)
+target_link_libraries(json_number_reader_test PRIVATE radalign_json_test_support simdjson::simdjson)
 
 radalign_add_test(json_parse_test parse_test.cc)
 target_link_libraries(json_parse_test PRIVATE radalign_json_test_support simdjson::simdjson)
