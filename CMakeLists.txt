@@ -15,7 +15,7 @@ find_package(Threads REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 find_package(Boost 1.74 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
-# Exactly Debian 12's simdjson: the JSON number reader (api/json/number_reader.cc) rounds with
+# Exactly Debian 12's simdjson: the JSON number reader (api/json/number_reader.h) rounds with
 # simdjson's internal compute_float_64 and its power table bounds, so that a column read straight
 # from the text gives the values simdjson's own parser gives; internals may change in any release.
 find_package(simdjson 3.0.1 EXACT CONFIG REQUIRED)

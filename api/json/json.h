@@ -4,7 +4,8 @@
 // built of the constructs radalign.v1 uses (api/json/schema_support.h: messages, repeated fields,
 // enums, doubles, integers, bools, strings) and a schema change within them needs no change here;
 // a field of any other kind (a map, a oneof, a well-known type, bytes, a float, ...) is refused
-// with kUnimplemented, by ParseJson and PrintJson alike. It reads what protobuf 3.21's
+// with kUnimplemented, by ParseJson and PrintJson alike (PrintJson hands a whole well-known type
+// to protobuf's printer, api/json/well_known_json.h). It reads what protobuf 3.21's
 // JsonStringToMessage reads, into an equal message (tests/api/json/parse_test.cc holds the two side
 // by side), about ten times as fast (BENCHMARKS.md, "JSON parse and print"):
 //   - both names of a field, lowerCamelCase json_name and the proto name; an unknown field is an

@@ -10,7 +10,8 @@
 //     and '>' as \uXXXX; bytes that are not UTF-8 dropped);
 //   - pretty: one space of indent per level, a newline after a top-level object.
 // A field the codec does not handle (api/json/schema_support.h: maps, oneofs, well-known types,
-// bytes, floats, ...) is refused with kUnimplemented.
+// bytes, floats, ...) is refused with kUnimplemented; a well-known type at the top level is
+// protobuf's to print (well_known_json.h).
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/reflection.h>
 
@@ -26,6 +27,7 @@
 
 #include "api/json/json.h"
 #include "api/json/schema_support.h"
+#include "api/json/well_known_json.h"
 
 namespace radalign::api {
 namespace {
@@ -419,9 +421,9 @@ class Printer {
 }  // namespace
 
 Result<std::string> PrintJson(const Message& message, JsonStyle style) {
-  if (const std::string reason = json::UnsupportedMessage(message.GetDescriptor());
-      !reason.empty()) {
-    return Error{ErrorCode::kUnimplemented, "printing JSON: " + json::NotSupportedText(reason)};
+  // At the top level a well-known type is protobuf's to print, newline and all.
+  if (json::IsWellKnownType(message.GetDescriptor())) {
+    return json::PrintWellKnownJson(message, style == JsonStyle::kPretty);
   }
   std::string out;
   // About 2.5 bytes of JSON per byte of binary for columns of doubles; saves the regrowth copies.

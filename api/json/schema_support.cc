@@ -1,5 +1,7 @@
 #include "api/json/schema_support.h"
 
+#include "api/json/well_known_json.h"
+
 namespace radalign::api::json {
 
 using google::protobuf::Descriptor;
@@ -7,8 +9,7 @@ using google::protobuf::FieldDescriptor;
 
 std::string UnsupportedMessage(const Descriptor* type) {
   // Timestamp, Struct, Value, wrappers, Any, ...: each has a JSON form that is not its fields'.
-  if (type->file()->package() == "google.protobuf")
-    return "the well-known type " + type->full_name();
+  if (IsWellKnownType(type)) return "the well-known type " + type->full_name();
   return {};
 }
 

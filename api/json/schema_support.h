@@ -16,8 +16,8 @@ namespace radalign::api::json {
 // Why the codec cannot read or write `field` ("a map field", ...); empty if it can.
 std::string UnsupportedConstruct(const google::protobuf::FieldDescriptor* field);
 
-// Why the codec cannot read or write a message of `type` as a whole (a well-known type's own JSON
-// form); empty if it can.
+// Why the codec cannot read a message of `type` as a whole (a well-known type's own JSON form;
+// PrintJson hands those to protobuf, well_known_json.h); empty if it can.
 std::string UnsupportedMessage(const google::protobuf::Descriptor* type);
 
 // "<what> is not supported by the JSON codec (api/json/schema_support.h)".

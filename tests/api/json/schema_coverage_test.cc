@@ -2,10 +2,12 @@
 // fails if the schema gains another: every field of every message reachable from the service's
 // requests and responses is checked against the list here, written out on its own, and against
 // the codec's own predicate. And the codec refuses each other construct with kUnimplemented, in
-// ParseJson and in PrintJson, rather than misreading or misprinting it.
+// ParseJson and in PrintJson, rather than misreading or misprinting it (a whole well-known type
+// PrintJson hands to protobuf).
 #include <google/protobuf/descriptor.h>
 #include <google/protobuf/struct.pb.h>
 #include <google/protobuf/timestamp.pb.h>
+#include <google/protobuf/util/json_util.h>
 #include <gtest/gtest.h>
 
 #include <set>
@@ -164,8 +166,9 @@ TEST(JsonSchemaCoverage, TheCodecRefusesEveryOtherConstruct) {
   EXPECT_FALSE(ParseJson("{}", &parsed).has_value());
 }
 
-// A well-known type at the top level: its JSON form is not its fields'.
-TEST(JsonSchemaCoverage, TheCodecRefusesAWellKnownTypeAtTheTop) {
+// A well-known type at the top level: its JSON form is not its fields'. ParseJson refuses it;
+// PrintJson hands it to protobuf's printer (the tests print the vectors they read as Values).
+TEST(JsonSchemaCoverage, AWellKnownTypeAtTheTopIsRefusedInParseAndProtobufsToPrint) {
   google::protobuf::Struct st;
   const auto error = ParseJson(R"({"fields": {}})", &st);
   ASSERT_TRUE(error.has_value());
@@ -173,11 +176,15 @@ TEST(JsonSchemaCoverage, TheCodecRefusesAWellKnownTypeAtTheTop) {
   EXPECT_NE(error->message.find("google.protobuf.Struct"), std::string::npos) << error->message;
   google::protobuf::Timestamp ts;
   ts.set_seconds(5);
-  const auto printed = PrintJson(ts);
-  ASSERT_FALSE(printed.ok());
-  EXPECT_EQ(printed.error().code, ErrorCode::kUnimplemented);
-  EXPECT_NE(printed.error().message.find("google.protobuf.Timestamp"), std::string::npos)
-      << printed.error().message;
+  for (const JsonStyle style : {JsonStyle::kCompact, JsonStyle::kPretty}) {
+    const auto printed = PrintJson(ts, style);
+    ASSERT_TRUE(printed.ok()) << printed.error().message;
+    google::protobuf::util::JsonPrintOptions options;
+    options.add_whitespace = style == JsonStyle::kPretty;
+    std::string want;
+    ASSERT_TRUE(google::protobuf::util::MessageToJsonString(ts, &want, options).ok());
+    EXPECT_EQ(*printed, want);
+  }
 }
 
 }  // namespace
