@@ -19,10 +19,11 @@ enum class ErrorCode {
   kNotFound = 5,           // e.g. a request file or an HTTP route that does not exist
   kResourceExhausted = 8,  // over a configured limit (Limits, the body size) or the queue full
   kFailedPrecondition =
-      9,                // well-formed but cannot be fitted (too few samples, degenerate geometry)
-  kUnimplemented = 12,  // the operation, transport or HTTP method is not available
-  kInternal = 13,       // a failure that is not the caller's fault
-  kUnavailable = 14,    // the server takes no calls now (draining); retry on another replica
+      9,                  // well-formed but cannot be fitted (too few samples, degenerate geometry)
+  kUnimplemented = 12,    // the operation, transport or HTTP method is not available
+  kInternal = 13,         // a failure that is not the caller's fault
+  kUnavailable = 14,      // the server takes no calls now (draining); retry on another replica
+  kUnauthenticated = 16,  // no bearer token, or not one of the server's (--auth-tokens-file)
 };
 
 // The canonical codes are numbered 0 (OK) to 16 (UNAUTHENTICATED).

@@ -147,6 +147,7 @@ int ExitCode(api::ErrorCode code) {
     case api::ErrorCode::kCancelled:
     case api::ErrorCode::kInternal:
     case api::ErrorCode::kUnavailable:
+    case api::ErrorCode::kUnauthenticated:
       break;
   }
   return kExitFailure;

@@ -59,6 +59,9 @@ api::Error ErrorFromGrpcCode(grpc::StatusCode grpc_code, std::string message,
     case grpc::StatusCode::UNAVAILABLE:
       code = ErrorCode::kUnavailable;
       break;
+    case grpc::StatusCode::UNAUTHENTICATED:
+      code = ErrorCode::kUnauthenticated;
+      break;
     default:
       break;  // UNKNOWN, INTERNAL, DATA_LOSS, ...: not the caller's fault
   }

@@ -29,7 +29,11 @@ target_include_directories(radalign_rpc_status PUBLIC ${_rpc_out})
 
 # The service: the gRPC and HTTP adapters over the API layer, the worker pool, metrics and the
 # server's settings. A library, so that the tests link the adapters without a process.
+# TLS for the HTTP listener (Boost.Asio SSL) and the bearer tokens' digests; Debian's libssl-dev.
+find_package(OpenSSL REQUIRED)
+
 add_library(radalign_service
+  service/auth.cc
   service/call.cc
   service/error_mapping.cc
   service/grpc_service.cc
@@ -41,13 +45,14 @@ add_library(radalign_service
   service/options.cc
   service/request_log.cc
   service/server.cc
+  service/tls.cc
   service/worker_pool.cc)
 add_library(radalign::service ALIAS radalign_service)
 target_include_directories(radalign_service PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_compile_features(radalign_service PUBLIC cxx_std_20)
 target_link_libraries(radalign_service
   PUBLIC radalign::api radalign::grpc radalign::rpc_status gRPC::grpc++ gRPC::grpc++_reflection
-         prometheus-cpp::core Boost::headers Threads::Threads
+         prometheus-cpp::core Boost::headers Threads::Threads OpenSSL::SSL OpenSSL::Crypto
   PRIVATE radalign::warnings)
 
 add_executable(radalign-server main.cc)

@@ -1,8 +1,10 @@
 // radalign-server: the alignment service over gRPC and HTTP/JSON (API.md "Operations").
 //
-// Prints "grpc listening on HOST:PORT" and "http listening on HOST:PORT" on stdout once both serve
-// (tests parse them). SIGTERM or SIGINT starts the graceful shutdown (Server::Shutdown) and the
-// process exits 0. Exit status 2: bad flags or environment; 1: cannot start.
+// Prints "grpc listening on HOST:PORT" and "http listening on HOST:PORT" (then "metrics listening
+// on HOST:PORT" with --metrics-listen) on stdout once they serve (tests parse them). SIGTERM or
+// SIGINT starts the graceful shutdown (Server::Shutdown) and the process exits 0; SIGHUP reloads
+// the TLS files (Server::ReloadTls). Exit status 2: bad flags or environment, or a security file
+// that cannot be read or used; 1: cannot start.
 #include <malloc.h>
 #include <sched.h>
 #include <signal.h>
@@ -68,24 +70,43 @@ int Main(int argc, char** argv) {
 
   ApplyScheduling(parsed->options.batch_scheduling);
 
+  auto security = radalign::service::Server::LoadSecurity(parsed->options);
+  if (!security.ok()) {
+    std::cerr << "radalign-server: " << security.error().message << "\n";
+    return 2;
+  }
+
   // The signals are taken by sigwait below; every thread started from here on inherits the mask.
-  sigset_t stop_signals;
-  sigemptyset(&stop_signals);
-  sigaddset(&stop_signals, SIGTERM);
-  sigaddset(&stop_signals, SIGINT);
-  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  sigaddset(&signals, SIGHUP);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
   signal(SIGPIPE, SIG_IGN);
 
-  auto server = radalign::service::Server::Start(parsed->options);
+  auto server = radalign::service::Server::Start(parsed->options, std::move(security.value()));
   if (!server.ok()) {
     std::cerr << "radalign-server: " << server.error().message << "\n";
     return 1;
   }
   std::cout << "grpc listening on " << (*server)->grpc_address() << "\n"
-            << "http listening on " << (*server)->http_address() << std::endl;
+            << "http listening on " << (*server)->http_address() << "\n";
+  if (!(*server)->metrics_address().empty()) {
+    std::cout << "metrics listening on " << (*server)->metrics_address() << "\n";
+  }
+  std::cout << std::flush;
 
   int signal_number = 0;
-  sigwait(&stop_signals, &signal_number);
+  for (;;) {
+    sigwait(&signals, &signal_number);
+    if (signal_number != SIGHUP) break;
+    if (auto failed = (*server)->ReloadTls()) {
+      radalign::service::LogEvent("warning", "SIGHUP: TLS files kept: " + failed->message);
+    } else {
+      radalign::service::LogEvent("info", "SIGHUP: TLS files reloaded for new HTTPS connections");
+    }
+  }
   radalign::service::LogEvent("info", std::string(signal_number == SIGTERM ? "SIGTERM" : "SIGINT") +
                                           ": draining for up to " +
                                           std::to_string(parsed->options.drain_timeout_s) + " s");

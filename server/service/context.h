@@ -4,6 +4,7 @@
 
 #include <atomic>
 
+#include "service/auth.h"
 #include "service/call.h"
 #include "service/metrics.h"
 #include "service/request_log.h"
@@ -17,7 +18,8 @@ struct ServiceContext {
   Metrics& metrics;
   const RequestLog& log;
   const ComputeOptions& compute;
-  const std::atomic<bool>& ready;  // false before start-up ends and once draining begins
+  const std::atomic<bool>& ready;        // false before start-up ends and once draining begins
+  const BearerTokens* tokens = nullptr;  // Fit and Simulate need one of these; null: open
 };
 
 }  // namespace radalign::service

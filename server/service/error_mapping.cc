@@ -28,6 +28,7 @@ static_assert(SameNumber(api::ErrorCode::kFailedPrecondition,
 static_assert(SameNumber(api::ErrorCode::kUnimplemented, grpc::StatusCode::UNIMPLEMENTED));
 static_assert(SameNumber(api::ErrorCode::kInternal, grpc::StatusCode::INTERNAL));
 static_assert(SameNumber(api::ErrorCode::kUnavailable, grpc::StatusCode::UNAVAILABLE));
+static_assert(SameNumber(api::ErrorCode::kUnauthenticated, grpc::StatusCode::UNAUTHENTICATED));
 static_assert(api::kCanonicalCodes == grpc::StatusCode::UNAUTHENTICATED + 1);
 
 grpc::StatusCode GrpcCode(api::ErrorCode code) { return static_cast<grpc::StatusCode>(code); }
@@ -50,6 +51,8 @@ int HttpStatus(api::ErrorCode code) {
       return 500;
     case api::ErrorCode::kNotFound:
       return 404;
+    case api::ErrorCode::kUnauthenticated:
+      return 401;
   }
   return 500;
 }

@@ -12,6 +12,7 @@
 //   kInternal            INTERNAL (13)           500
 //   kNotFound            NOT_FOUND (5)           404
 //   kUnavailable         UNAVAILABLE (14)        503
+//   kUnauthenticated     UNAUTHENTICATED (16)    401 (with WWW-Authenticate: Bearer)
 //
 // Both transports carry a google.rpc.Status: over gRPC as the status details
 // (grpc-status-details-bin), over HTTP as the body {"code", "message", "details"}. An

@@ -2,6 +2,7 @@
 
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <string>
 #include <utility>
 
@@ -64,6 +65,16 @@ void Finish(const Call& call, const grpc::Status& status, const CallReport& repo
   call.reactor->Finish(status);
 }
 
+// The bearer token of the call's metadata, when the server asks for one.
+std::optional<api::Error> Unauthenticated(const ServiceContext& context,
+                                          const grpc::CallbackServerContext& server_context) {
+  if (context.tokens == nullptr) return std::nullopt;
+  const auto& metadata = server_context.client_metadata();
+  const auto found = metadata.find("authorization");
+  if (found == metadata.end()) return context.tokens->Check({});
+  return context.tokens->Check(std::string_view(found->second.data(), found->second.size()));
+}
+
 grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
                                 grpc::CallbackServerContext* server_context,
                                 const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
@@ -73,6 +84,12 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
   const Call call{&context, method, Clock::now(), server_context->peer(), reactor};
   context.metrics.GrpcStarted(method);
   context.metrics.in_flight(Transport::kGrpc).Increment();
+
+  if (const auto refused = Unauthenticated(context, *server_context)) {
+    server_context->AddTrailingMetadata("www-authenticate", std::string(kBearerChallenge));
+    Finish(call, ToGrpcStatus(*refused), CallReport{});
+    return reactor;
+  }
 
   // The request and response buffers stay valid until Finish.
   const bool queued = context.pool.TrySubmit([call, token, request, response, handler] {

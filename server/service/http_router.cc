@@ -67,6 +67,24 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
   return decision;
 }
 
+void ScreenRoute(std::string_view target, std::string_view authorization,
+                 const ListenerPolicy& policy, RouteDecision* decision) {
+  const bool api_route = RouteApiMethod(decision->route).has_value();
+  if ((api_route && !policy.api_routes) ||
+      (decision->route == HttpRoute::kMetrics && !policy.metrics_route)) {
+    const std::string_view path = target.substr(0, target.find('?'));
+    *decision = RouteDecision{};
+    decision->error = api::Error{api::ErrorCode::kNotFound,
+                                 "no route for " + std::string(path) + " on this listener"};
+    return;
+  }
+  if (policy.tokens == nullptr || !api_route) return;
+  if (decision->error && decision->error->http_hint == api::HttpStatusHint::kMethodNotAllowed) {
+    return;
+  }
+  if (auto refused = policy.tokens->Check(authorization)) decision->error = std::move(refused);
+}
+
 api::Error BodyTooLarge(std::uint64_t body_limit_bytes) {
   return {api::ErrorCode::kResourceExhausted,
           "request body: over the limit of " + std::to_string(body_limit_bytes) + " bytes",

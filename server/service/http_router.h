@@ -16,6 +16,7 @@
 #include <string_view>
 
 #include "api/error.h"
+#include "service/auth.h"
 #include "service/routes.h"
 
 namespace radalign::service {
@@ -31,6 +32,20 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
                            std::string_view content_type,
                            std::optional<std::uint64_t> content_length,
                            std::uint64_t body_limit_bytes);
+
+// What one listener serves: --metrics-listen splits the routes between two, and the bearer
+// tokens guard Fit and Simulate.
+struct ListenerPolicy {
+  bool api_routes = true;                // Fit and Simulate
+  bool metrics_route = true;             // /metrics
+  const BearerTokens* tokens = nullptr;  // null: no token needed
+};
+
+// Applies `policy` to a decision of RouteRequest: a route this listener does not serve is a 404,
+// and Fit or Simulate without an accepted token UNAUTHENTICATED (before a 415 or 413, so that
+// nothing more is learnt without one; a 405 stays). `authorization`: the header, empty if absent.
+void ScreenRoute(std::string_view target, std::string_view authorization,
+                 const ListenerPolicy& policy, RouteDecision* decision);
 
 // True for application/json, with any parameters ("; charset=utf-8"), in any letter case.
 bool IsJsonMediaType(std::string_view content_type);

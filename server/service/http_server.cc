@@ -5,9 +5,11 @@
 #include <boost/asio/ip/tcp.hpp>
 #include <boost/asio/post.hpp>
 #include <boost/asio/read.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/asio/strand.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <boost/beast/version.hpp>
 #include <future>
 #include <mutex>
@@ -28,6 +30,7 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
+namespace ssl = net::ssl;
 
 namespace {
 
@@ -35,6 +38,7 @@ constexpr std::uint32_t kHeaderLimitBytes = 16 * 1024;
 constexpr std::string_view kJson = "application/json";
 constexpr std::string_view kPrometheusText = "text/plain; version=0.0.4";
 constexpr std::chrono::seconds kLingerTime{2};
+constexpr std::chrono::seconds kTlsShutdownTime{1};
 // A flat_buffer reads at most its free capacity (but at least 512 bytes), and the parser consumes
 // each read whole, so the capacity left by the header would read a body 512 bytes at a time:
 // ~300 reads, each with an epoll_wait and a timer update, for a 150 KB Fit request.
@@ -70,19 +74,30 @@ class HttpServer::Impl {
   Impl(const ServiceContext& context, const HttpOptions& options)
       : context_(context), options_(options), acceptor_(net::make_strand(ioc_)) {}
 
+  // The registry's view of a session, whichever stream it runs on.
+  class SessionBase {
+   public:
+    virtual ~SessionBase() = default;
+    virtual void CloseIfIdle() = 0;
+  };
+  template <class Stream>
   class Session;
 
   api::Result<int> Listen(const std::string& host, const std::string& port);
+  void SetTls(std::shared_ptr<ssl::context> context) {
+    std::lock_guard lock(tls_mutex_);
+    tls_ = std::move(context);
+  }
   void Accept();
   void BeginDrain();
   void Stop();
   void Start();
 
-  void Register(Session* session, std::weak_ptr<Session> weak) {
+  void Register(SessionBase* session, std::weak_ptr<SessionBase> weak) {
     std::lock_guard lock(sessions_mutex_);
     sessions_.emplace(session, std::move(weak));
   }
-  void Unregister(Session* session) {
+  void Unregister(SessionBase* session) {
     std::lock_guard lock(sessions_mutex_);
     sessions_.erase(session);
   }
@@ -92,8 +107,13 @@ class HttpServer::Impl {
   std::atomic<bool> draining_{false};
 
  private:
+  void StartSession(tcp::socket socket);
+
   std::mutex sessions_mutex_;
-  std::unordered_map<Session*, std::weak_ptr<Session>> sessions_;
+  std::unordered_map<SessionBase*, std::weak_ptr<SessionBase>> sessions_;
+  // Null without TLS. A connection keeps the context it started with; SetTls swaps in the next.
+  std::mutex tls_mutex_;
+  std::shared_ptr<ssl::context> tls_;
   std::vector<std::thread> threads_;
   // Declared after what sessions touch on destruction: ~io_context destroys pending handlers,
   // and with them the sessions.
@@ -101,36 +121,61 @@ class HttpServer::Impl {
   tcp::acceptor acceptor_;
 };
 
-class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
+// Stream: beast::tcp_stream, or beast::ssl_stream over one for HTTPS.
+template <class Stream>
+class HttpServer::Impl::Session final : public SessionBase,
+                                        public std::enable_shared_from_this<Session<Stream>> {
+  static constexpr bool kTls = !std::is_same_v<Stream, beast::tcp_stream>;
+
  public:
   // The server outlives its sessions: the worker pool is drained before the server stops, and
   // stopping destroys the handlers that hold the rest.
+  // (Each constructor is compiled only for the stream it fits.)
   Session(tcp::socket&& socket, Impl* server) : stream_(std::move(socket)), server_(server) {}
-  ~Session() { server_->Unregister(this); }
+  Session(tcp::socket&& socket, Impl* server, std::shared_ptr<ssl::context> tls)
+      : tls_(std::move(tls)), stream_(std::move(socket), *tls_), server_(server) {}
+  ~Session() override { server_->Unregister(this); }
 
   void Run() {
-    server_->Register(this, weak_from_this());
-    net::dispatch(stream_.get_executor(),
-                  beast::bind_front_handler(&Session::ReadHeader, shared_from_this()));
+    server_->Register(this, this->weak_from_this());
+    if constexpr (kTls) {
+      // The handshake counts against the header's time, so a silent or plaintext peer is dropped.
+      layer().expires_after(options().header_timeout);
+      stream_.async_handshake(ssl::stream_base::server,
+                              beast::bind_front_handler(&Session::OnHandshake, shared_from_this()));
+    } else {
+      net::dispatch(stream_.get_executor(),
+                    beast::bind_front_handler(&Session::ReadHeader, shared_from_this()));
+    }
   }
 
   // From another thread: closes the connection if it is waiting for a request.
-  void CloseIfIdle() {
+  void CloseIfIdle() override {
     net::post(stream_.get_executor(), [self = shared_from_this()] {
-      if (self->idle_) self->Close();
+      // Not Close(): TLS's close_notify would race the pending read.
+      if (self->idle_) self->CloseSocket();
     });
   }
 
  private:
+  using std::enable_shared_from_this<Session<Stream>>::shared_from_this;
   const ServiceContext& context() const { return server_->context_; }
   const HttpOptions& options() const { return server_->options_; }
+  beast::tcp_stream& layer() { return beast::get_lowest_layer(stream_); }
+
+  // A failed handshake (plaintext, an untrusted or missing client certificate) closes the
+  // connection; TLS has already told the peer why.
+  void OnHandshake(beast::error_code ec) {
+    if (ec) return CloseSocket();
+    ReadHeader();
+  }
 
   void ReadHeader() {
     idle_ = true;
     parser_.emplace();
     parser_->header_limit(kHeaderLimitBytes);
     parser_->body_limit(options().body_limit_bytes);
-    stream_.expires_after(options().header_timeout);
+    layer().expires_after(options().header_timeout);
     http::async_read_header(stream_, buffer_, *parser_,
                             beast::bind_front_handler(&Session::OnHeader, shared_from_this()));
   }
@@ -163,6 +208,8 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
                                           View(header[http::field::content_type]),
                                           ContentLength(*parser_), options().body_limit_bytes);
     if (ec && !decision.error) decision.error = BodyTooLarge(options().body_limit_bytes);
+    ScreenRoute(View(header.target()), View(header[http::field::authorization]),
+                {options().api_routes, options().metrics_route, context().tokens}, &decision);
     exchange_.route = decision.route;
     const bool has_body = ec || !parser_->is_done();
     if (decision.error) {
@@ -178,7 +225,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     const auto expect = header[http::field::expect];
     if (beast::iequals(expect, beast::string_view("100-continue"))) {
       continue_.emplace(http::status::continue_, header.version());
-      stream_.expires_after(options().read_timeout);
+      layer().expires_after(options().read_timeout);
       return http::async_write(
           stream_, *continue_,
           beast::bind_front_handler(&Session::OnContinueWritten, shared_from_this()));
@@ -192,7 +239,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   }
 
   void ReadBody() {
-    stream_.expires_after(options().read_timeout);
+    layer().expires_after(options().read_timeout);
     if (const auto length = ContentLength(*parser_); length && !parser_->chunked()) {
       // Straight from the socket into the body, with room for the JSON parser's padding (it then
       // reads the body where it is): beast's string_body would copy it over from the read buffer
@@ -249,7 +296,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     auto body = std::make_shared<std::string>(std::move(parser_->get().body()));
     const ApiMethod method = *RouteApiMethod(exchange_.route);
     context().metrics.in_flight(Transport::kHttp).Increment();
-    stream_.expires_never();
+    layer().expires_never();
     const bool queued = context().pool.TrySubmit([self = shared_from_this(), token, body, method] {
       CallReport report;
       auto result = JsonCall(method, *body, *token, self->context().compute, &report);
@@ -279,7 +326,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   // socket for the next parse.
   void WatchForHangUp() {
     watching_ = true;
-    stream_.socket().async_wait(
+    layer().socket().async_wait(
         tcp::socket::wait_read,
         beast::bind_front_handler(&Session::OnReadable, shared_from_this()));
   }
@@ -288,7 +335,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (!watching_ || ec) return;  // the answer came first (cancelled wait)
     char byte = 0;
     beast::error_code peek_ec;
-    auto& socket = stream_.socket();
+    auto& socket = layer().socket();
     socket.non_blocking(true, peek_ec);
     const std::size_t n = socket.receive(net::buffer(&byte, 1), tcp::socket::message_peek, peek_ec);
     beast::error_code restore_ec;
@@ -305,7 +352,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (!watching_) return;
     watching_ = false;
     beast::error_code ec;
-    stream_.socket().cancel(ec);
+    layer().socket().cancel(ec);
   }
 
   // The client closed the connection before its answer: log it as nginx does (499) and close.
@@ -324,6 +371,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     exchange_.error = error.message;
     HttpErrorReply reply = ToHttpReply(error, allow);
     allow_ = std::move(reply.allow);
+    challenge_ = error.code == api::ErrorCode::kUnauthenticated;
     Respond(reply.status, kJson, std::move(reply.body));
   }
 
@@ -337,6 +385,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
                   beast::string_view(content_type.data(), content_type.size()));
     if (!allow_.empty()) response_.set(http::field::allow, allow_);
     allow_.clear();
+    if (challenge_)
+      response_.set(http::field::www_authenticate,
+                    beast::string_view(kBearerChallenge.data(), kBearerChallenge.size()));
+    challenge_ = false;
     const bool keep_alive = keep_alive_ && !server_->draining_.load();
     response_.keep_alive(keep_alive);
     if (exchange_.method == HttpMethod::kHead) {
@@ -345,7 +397,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       response_.body() = std::move(body);
       response_.prepare_payload();
     }
-    stream_.expires_after(options().read_timeout);
+    layer().expires_after(options().read_timeout);
     http::async_write(
         stream_, response_,
         beast::bind_front_handler(&Session::OnWrite, shared_from_this(), !keep_alive));
@@ -365,8 +417,8 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   void Linger() {
     linger_ = false;
     beast::error_code ec;
-    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-    stream_.expires_after(kLingerTime);
+    layer().socket().shutdown(tcp::socket::shutdown_send, ec);
+    layer().expires_after(kLingerTime);
     discard_.resize(64 * 1024);
     stream_.async_read_some(net::buffer(discard_),
                             beast::bind_front_handler(&Session::OnLinger, shared_from_this()));
@@ -401,20 +453,36 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
           .Add("bytes_out", static_cast<long long>(exchange_.report.response_bytes));
     }
     beast::error_code ec;
-    const auto peer = stream_.socket().remote_endpoint(ec);
+    const auto peer = layer().socket().remote_endpoint(ec);
     if (!ec) line.Add("peer", peer.address().to_string() + ":" + std::to_string(peer.port()));
     if (!exchange_.error.empty()) line.Add("error", exchange_.error);
     context().log.Write(line);
   }
 
+  // TLS first says close_notify (briefly: a peer that does not answer is not waited for), so that
+  // a client reading to the end of the connection sees a clean end rather than a truncation.
   void Close() {
     idle_ = false;
-    beast::error_code ec;
-    stream_.socket().shutdown(tcp::socket::shutdown_send, ec);
-    stream_.socket().close(ec);
+    if constexpr (kTls) {
+      if (!tls_closing_) {
+        tls_closing_ = true;
+        layer().expires_after(kTlsShutdownTime);
+        return stream_.async_shutdown(
+            [self = shared_from_this()](beast::error_code) { self->CloseSocket(); });
+      }
+    }
+    CloseSocket();
   }
 
-  beast::tcp_stream stream_;
+  void CloseSocket() {
+    idle_ = false;
+    beast::error_code ec;
+    layer().socket().shutdown(tcp::socket::shutdown_send, ec);
+    layer().socket().close(ec);
+  }
+
+  std::shared_ptr<ssl::context> tls_;  // before stream_, which holds a reference to it
+  Stream stream_;
   Impl* server_;
   beast::flat_buffer buffer_;
   std::shared_ptr<CallToken> token_;  // a Fit or Simulate in flight, until its response is written
@@ -428,6 +496,8 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   bool watching_ = false;     // WatchForHangUp's wait is pending
   bool client_gone_ = false;  // the peer closed the connection while its request computed
   bool idle_ = false;         // waiting for a request header
+  bool challenge_ = false;    // the answer is a 401: send WWW-Authenticate
+  bool tls_closing_ = false;  // close_notify sent or being sent
   std::vector<char> discard_;
   std::uint64_t lingered_bytes_ = 0;
 };
@@ -461,10 +531,21 @@ void HttpServer::Impl::Accept() {
     if (ec == net::error::operation_aborted || !acceptor_.is_open()) return;
     if (!ec) {
       socket.set_option(tcp::no_delay(true), ec);
-      std::make_shared<Session>(std::move(socket), this)->Run();
+      StartSession(std::move(socket));
     }
     Accept();
   });
+}
+
+void HttpServer::Impl::StartSession(tcp::socket socket) {
+  std::unique_lock lock(tls_mutex_);
+  std::shared_ptr<ssl::context> tls = tls_;
+  lock.unlock();
+  if (tls == nullptr) {
+    return std::make_shared<Session<beast::tcp_stream>>(std::move(socket), this)->Run();
+  }
+  using TlsStream = beast::ssl_stream<beast::tcp_stream>;
+  std::make_shared<Session<TlsStream>>(std::move(socket), this, std::move(tls))->Run();
 }
 
 void HttpServer::Impl::Start() {
@@ -507,6 +588,12 @@ api::Result<int> HttpServer::Listen(const std::string& host, const std::string& 
   return impl_->Listen(host, port);
 }
 void HttpServer::Start() { impl_->Start(); }
+std::optional<api::Error> HttpServer::SetTls(const TlsFiles& files) {
+  auto context = MakeTlsContext(files);
+  if (!context.ok()) return context.error();
+  impl_->SetTls(std::move(context.value()));
+  return std::nullopt;
+}
 void HttpServer::BeginDrain() { impl_->BeginDrain(); }
 void HttpServer::Stop() { impl_->Stop(); }
 

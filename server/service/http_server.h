@@ -8,10 +8,12 @@
 #include <chrono>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 
 #include "api/error.h"
 #include "service/context.h"
+#include "service/tls.h"
 
 namespace radalign::service {
 
@@ -20,6 +22,8 @@ struct HttpOptions {
   std::chrono::milliseconds header_timeout{30'000};  // also the keep-alive idle time
   std::chrono::milliseconds read_timeout{60'000};    // the body, and writing the response
   int threads = 1;                                   // I/O threads
+  bool api_routes = true;     // Fit and Simulate (false on the --metrics-listen listener)
+  bool metrics_route = true;  // /metrics (false on the API listener with --metrics-listen)
 };
 
 class HttpServer {
@@ -32,6 +36,9 @@ class HttpServer {
   // Binds and listens on host:port (port 0: a free one); returns the bound port.
   api::Result<int> Listen(const std::string& host, const std::string& port);
   void Start();
+  // HTTPS from now on: connections accepted after this call use these files (checked: an error
+  // names the flag), those already open keep theirs. Before Start, and on SIGHUP.
+  std::optional<api::Error> SetTls(const TlsFiles& files);
   // Draining: idle connections are closed, every response says "Connection: close", and Fit and
   // Simulate are refused (503 UNAVAILABLE, by the context's ready flag). The listener stays open so
   // that probes and scrapes still see /readyz 503 and the last metrics.

@@ -60,14 +60,22 @@ Setter Address(std::string ServerOptions::*field) {
   };
 }
 
+Setter Path(std::string ServerOptions::*field) {
+  return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
+    if (value.empty()) return std::string("an empty file name");
+    options->*field = value;
+    return std::nullopt;
+  };
+}
+
 std::string Number(double value) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%g", value);
   return buffer;
 }
 
-const std::vector<Flag>& Flags() {
-  static const std::vector<Flag> flags = {
+std::vector<Flag> ServiceFlags() {
+  return {
       {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
        "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
        Address(&ServerOptions::grpc_listen)},
@@ -133,7 +141,48 @@ const std::vector<Flag>& Flags() {
          return std::nullopt;
        }},
   };
+}
+
+// README "Security".
+std::vector<Flag> SecurityFlags() {
+  return {
+      {"--tls-cert", "RADALIGN_TLS_CERT", "FILE",
+       "PEM certificate chain: gRPC over TLS and HTTPS on the API listeners (with --tls-key)",
+       [](auto&) { return std::string("none (plaintext)"); }, Path(&ServerOptions::tls_cert)},
+      {"--tls-key", "RADALIGN_TLS_KEY", "FILE", "PEM private key of --tls-cert",
+       [](auto&) { return std::string("none"); }, Path(&ServerOptions::tls_key)},
+      {"--tls-client-ca", "RADALIGN_TLS_CLIENT_CA", "FILE",
+       "PEM CA certificates: require and verify client certificates (mutual TLS)",
+       [](auto&) { return std::string("none"); }, Path(&ServerOptions::tls_client_ca)},
+      {"--auth-tokens-file", "RADALIGN_AUTH_TOKENS_FILE", "FILE",
+       "bearer tokens, one a line: Fit and Simulate then need 'authorization: Bearer <token>'",
+       [](auto&) { return std::string("none (no tokens)"); },
+       Path(&ServerOptions::auth_tokens_file)},
+      {"--metrics-listen", "RADALIGN_METRICS_LISTEN", "HOST:PORT",
+       "serve /metrics (plain HTTP, with /healthz and /readyz) here and not on --http-listen",
+       [](auto&) { return std::string("none (on --http-listen)"); },
+       Address(&ServerOptions::metrics_listen)},
+  };
+}
+
+const std::vector<Flag>& Flags() {
+  static const std::vector<Flag> flags = [] {
+    std::vector<Flag> all = ServiceFlags();
+    for (Flag& flag : SecurityFlags()) all.push_back(std::move(flag));
+    return all;
+  }();
   return flags;
+}
+
+// The flags that only make sense together.
+std::optional<std::string> CheckCombinations(const ServerOptions& options) {
+  if (options.tls_cert.empty() != options.tls_key.empty()) {
+    return "--tls-cert and --tls-key: give both or neither";
+  }
+  if (!options.tls_client_ca.empty() && options.tls_cert.empty()) {
+    return "--tls-client-ca: needs --tls-cert and --tls-key";
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -204,6 +253,7 @@ api::Result<ParsedCommandLine> ParseCommandLine(const std::vector<std::string>& 
       return api::InvalidArgument(name + ": " + *reason);
     }
   }
+  if (auto reason = CheckCombinations(parsed.options)) return api::InvalidArgument(*reason);
   return parsed;
 }
 
@@ -213,8 +263,9 @@ std::string Usage() {
       "usage: radalign-server [options]\n\n"
       "Serves radalign.v1.AlignmentService over gRPC and HTTP/JSON (POST /v1/alignment:fit,\n"
       "POST /v1/scenarios:simulate, GET /healthz, /readyz, /metrics). Prints 'grpc listening on\n"
-      "HOST:PORT' and 'http listening on HOST:PORT' once it serves. SIGTERM or SIGINT: not ready,\n"
-      "stop accepting, drain the requests in flight, exit 0.\n\n"
+      "HOST:PORT' and 'http listening on HOST:PORT' (then 'metrics listening on HOST:PORT' with\n"
+      "--metrics-listen) once it serves. SIGTERM or SIGINT: not ready, stop accepting, drain the\n"
+      "requests in flight, exit 0. SIGHUP: read the TLS files again for new HTTPS connections.\n\n"
       "options (each also from its environment variable; a flag wins):\n";
   for (const Flag& flag : Flags()) {
     std::string head = "  " + std::string(flag.name) + " " + std::string(flag.value_name);

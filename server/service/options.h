@@ -26,6 +26,12 @@ struct ServerOptions {
   bool log_requests = true;                    // one logfmt line per request on stderr
   // The threads' Linux scheduling policy: SCHED_BATCH (true) or SCHED_OTHER. README "Operations".
   bool batch_scheduling = true;
+  // Security (README "Security"); empty: off.
+  std::string tls_cert;          // PEM certificate chain: TLS on both API listeners
+  std::string tls_key;           // its PEM private key (with tls_cert)
+  std::string tls_client_ca;     // PEM CAs: clients must present a certificate they signed
+  std::string auth_tokens_file;  // bearer tokens, one a line, for Fit and Simulate
+  std::string metrics_listen;    // HOST:PORT: /metrics on its own plain-HTTP listener
 };
 
 struct ParsedCommandLine {

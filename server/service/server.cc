@@ -3,6 +3,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/security/server_credentials.h>
 
 #include <thread>
 
@@ -15,43 +16,17 @@ namespace {
 // After the drain time, how long the cancelled requests get to answer.
 constexpr std::chrono::seconds kCancelGrace{5};
 
-}  // namespace
-
-Server::Server(const ServerOptions& options)
-    : options_(options),
-      log_(options.log_requests),
-      pool_(options.workers, static_cast<std::size_t>(options.max_queued)),
-      context_{pool_, in_flight_, metrics_, log_, compute_, ready_} {
-  compute_.simulate_threads = options.simulate_threads;
+std::shared_ptr<grpc::ServerCredentials> GrpcCredentials(const std::optional<TlsFiles>& tls) {
+  if (!tls) return grpc::InsecureServerCredentials();
+  grpc::SslServerCredentialsOptions ssl(
+      tls->client_ca_pem.empty() ? GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE
+                                 : GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY);
+  ssl.pem_root_certs = tls->client_ca_pem;
+  ssl.pem_key_cert_pairs.push_back({tls->key_pem, tls->cert_pem});
+  return grpc::SslServerCredentials(ssl);
 }
 
-api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
-  auto grpc_target = SplitHostPort(options.grpc_listen, "--grpc-listen");
-  if (!grpc_target.ok()) return grpc_target.error();
-  auto http_target = SplitHostPort(options.http_listen, "--http-listen");
-  if (!http_target.ok()) return http_target.error();
-
-  std::unique_ptr<Server> server(new Server(options));
-
-  // Without these calls Debian's --as-needed link drops grpc++_reflection, and health stays off.
-  grpc::EnableDefaultHealthCheckService(true);
-  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
-  server->service_ = std::make_unique<AlignmentService>(server->context_);
-  grpc::ServerBuilder builder;
-  int grpc_port = 0;
-  builder.AddListeningPort(options.grpc_listen, grpc::InsecureServerCredentials(), &grpc_port);
-  builder.SetMaxReceiveMessageSize(static_cast<int>(options.max_message_bytes));
-  // gRPC sets SO_REUSEPORT by default, which would let a second server share the port silently.
-  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.RegisterService(server->service_.get());
-  server->grpc_server_ = builder.BuildAndStart();
-  if (server->grpc_server_ == nullptr || grpc_port == 0) {
-    server->pool_.Shutdown();
-    return api::Error{api::ErrorCode::kInternal,
-                      "--grpc-listen: cannot listen on " + options.grpc_listen};
-  }
-  server->grpc_address_ = JoinHostPort(grpc_target->host, grpc_port);
-
+HttpOptions MakeHttpOptions(const ServerOptions& options) {
   HttpOptions http_options;
   http_options.body_limit_bytes = options.max_message_bytes;
   http_options.header_timeout =
@@ -59,20 +34,128 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
   http_options.read_timeout =
       std::chrono::milliseconds(static_cast<long long>(options.read_timeout_s * 1e3));
   http_options.threads = options.http_threads;
-  server->http_ = std::make_unique<HttpServer>(server->context_, http_options);
-  auto http_port = server->http_->Listen(http_target->host, http_target->port);
-  if (!http_port.ok()) {
-    server->Shutdown(std::chrono::seconds(0));
-    return api::Error{http_port.error().code, "--http-listen: " + http_port.error().message};
-  }
-  server->http_address_ = JoinHostPort(http_target->host, *http_port);
+  return http_options;
+}
 
+// Binds `server` to `address` (flag: its flag's name); the bound HOST:PORT.
+api::Result<std::string> Bind(HttpServer& server, const std::string& address,
+                              const std::string& flag) {
+  auto target = SplitHostPort(address, flag);
+  if (!target.ok()) return target.error();
+  auto port = server.Listen(target->host, target->port);
+  if (!port.ok()) return api::Error{port.error().code, flag + ": " + port.error().message};
+  return JoinHostPort(target->host, *port);
+}
+
+}  // namespace
+
+Server::Server(const ServerOptions& options, Security security)
+    : options_(options),
+      log_(options.log_requests),
+      security_(std::move(security)),
+      pool_(options.workers, static_cast<std::size_t>(options.max_queued)),
+      context_{pool_, in_flight_, metrics_, log_, compute_, ready_} {
+  compute_.simulate_threads = options.simulate_threads;
+  if (security_.tokens) context_.tokens = &*security_.tokens;
+}
+
+api::Result<Security> Server::LoadSecurity(const ServerOptions& options) {
+  Security security;
+  if (!options.auth_tokens_file.empty()) {
+    auto tokens = BearerTokens::Load(options.auth_tokens_file);
+    if (!tokens.ok()) return tokens.error();
+    security.tokens = std::move(tokens.value());
+  }
+  auto tls = ReadTlsFiles(options);
+  if (!tls.ok()) return tls.error();
+  if (*tls) {
+    if (auto context = MakeTlsContext(**tls); !context.ok()) return context.error();
+  }
+  security.tls = std::move(tls.value());
+  return security;
+}
+
+api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
+  auto security = LoadSecurity(options);
+  if (!security.ok()) return security.error();
+  return Start(options, std::move(security.value()));
+}
+
+api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options,
+                                                   Security security) {
+  for (const auto& [address, flag] : {std::pair{options.grpc_listen, "--grpc-listen"},
+                                      std::pair{options.http_listen, "--http-listen"}}) {
+    if (auto split = SplitHostPort(address, flag); !split.ok()) return split.error();
+  }
+  std::unique_ptr<Server> server(new Server(options, std::move(security)));
+  if (auto failed = server->StartGrpc()) {
+    server->pool_.Shutdown();
+    return *failed;
+  }
+  if (auto failed = server->StartHttp()) {
+    server->Shutdown(std::chrono::seconds(0));
+    return *failed;
+  }
   server->ready_.store(true);
   server->http_->Start();
+  if (server->metrics_http_ != nullptr) server->metrics_http_->Start();
   auto* health = server->grpc_server_->GetHealthCheckService();
   health->SetServingStatus(true);
   health->SetServingStatus(std::string(kGrpcServiceName), true);
   return server;
+}
+
+std::optional<api::Error> Server::StartGrpc() {
+  // Without these calls Debian's --as-needed link drops grpc++_reflection, and health stays off.
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  service_ = std::make_unique<AlignmentService>(context_);
+  grpc::ServerBuilder builder;
+  int grpc_port = 0;
+  builder.AddListeningPort(options_.grpc_listen, GrpcCredentials(security_.tls), &grpc_port);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(options_.max_message_bytes));
+  // gRPC sets SO_REUSEPORT by default, which would let a second server share the port silently.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.RegisterService(service_.get());
+  grpc_server_ = builder.BuildAndStart();
+  if (grpc_server_ == nullptr || grpc_port == 0) {
+    return api::Error{api::ErrorCode::kInternal,
+                      "--grpc-listen: cannot listen on " + options_.grpc_listen};
+  }
+  grpc_address_ = JoinHostPort(SplitHostPort(options_.grpc_listen, "")->host, grpc_port);
+  return std::nullopt;
+}
+
+std::optional<api::Error> Server::StartHttp() {
+  HttpOptions http_options = MakeHttpOptions(options_);
+  const bool separate_metrics = !options_.metrics_listen.empty();
+  http_options.metrics_route = !separate_metrics;
+  http_ = std::make_unique<HttpServer>(context_, http_options);
+  if (security_.tls) {
+    if (auto refused = http_->SetTls(*security_.tls)) return refused;
+  }
+  auto bound = Bind(*http_, options_.http_listen, "--http-listen");
+  if (!bound.ok()) return bound.error();
+  http_address_ = std::move(bound.value());
+  if (!separate_metrics) return std::nullopt;
+
+  // Plain HTTP, with the probes beside /metrics: a kubelet or Prometheus need no client
+  // certificate there.
+  http_options.api_routes = false;
+  http_options.metrics_route = true;
+  http_options.threads = 1;
+  metrics_http_ = std::make_unique<HttpServer>(context_, http_options);
+  bound = Bind(*metrics_http_, options_.metrics_listen, "--metrics-listen");
+  if (!bound.ok()) return bound.error();
+  metrics_address_ = std::move(bound.value());
+  return std::nullopt;
+}
+
+std::optional<api::Error> Server::ReloadTls() {
+  if (!security_.tls || http_ == nullptr) return std::nullopt;
+  auto tls = ReadTlsFiles(options_);
+  if (!tls.ok()) return tls.error();
+  return http_->SetTls(**tls);
 }
 
 Server::~Server() { Shutdown(std::chrono::seconds(0)); }
@@ -93,6 +176,7 @@ void Server::Shutdown(std::chrono::duration<double> drain) {
     grpc_stop = std::thread([this, grpc_deadline] { grpc_server_->Shutdown(grpc_deadline); });
   }
   if (http_ != nullptr) http_->BeginDrain();
+  if (metrics_http_ != nullptr) metrics_http_->BeginDrain();
 
   if (!in_flight_.WaitIdle(until)) {
     in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
@@ -103,7 +187,9 @@ void Server::Shutdown(std::chrono::duration<double> drain) {
   if (grpc_stop.joinable()) grpc_stop.join();
   pool_.Shutdown();
   if (http_ != nullptr) http_->Stop();
+  if (metrics_http_ != nullptr) metrics_http_->Stop();
   http_.reset();
+  metrics_http_.reset();
   grpc_server_.reset();
 }
 

@@ -68,6 +68,7 @@ TEST(ErrorMapping, EveryApiCodeHasOneGrpcCodeAndOneHttpStatus) {
       {ErrorCode::kInternal, grpc::StatusCode::INTERNAL, 500},
       {ErrorCode::kNotFound, grpc::StatusCode::NOT_FOUND, 404},
       {ErrorCode::kUnavailable, grpc::StatusCode::UNAVAILABLE, 503},
+      {ErrorCode::kUnauthenticated, grpc::StatusCode::UNAUTHENTICATED, 401},
   };
   for (const Row& row : rows) {
     SCOPED_TRACE(std::string(api::ErrorCodeName(row.code)));
@@ -142,7 +143,8 @@ TEST(ErrorMapping, CanonicalCodeNamesAreGoogleRpcCodes) {
   for (ErrorCode code :
        {ErrorCode::kCancelled, ErrorCode::kInvalidArgument, ErrorCode::kDeadlineExceeded,
         ErrorCode::kNotFound, ErrorCode::kResourceExhausted, ErrorCode::kFailedPrecondition,
-        ErrorCode::kUnimplemented, ErrorCode::kInternal, ErrorCode::kUnavailable}) {
+        ErrorCode::kUnimplemented, ErrorCode::kInternal, ErrorCode::kUnavailable,
+        ErrorCode::kUnauthenticated}) {
     google::rpc::Code parsed = google::rpc::OK;
     ASSERT_TRUE(google::rpc::Code_Parse(std::string(api::ErrorCodeName(code)), &parsed))
         << api::ErrorCodeName(code);
