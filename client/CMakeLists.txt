@@ -32,7 +32,11 @@ add_executable(radalign
   report.cc
   transport.cc
   grpc_transport.cc
-  http_transport.cc)
+  http_transport.cc
+  security.cc)
+# TLS for --http https:// (Boost.Asio SSL); Debian's libssl-dev.
+find_package(OpenSSL REQUIRED)
 target_link_libraries(radalign PRIVATE radalign::api radalign::grpc radalign::health_grpc
-                                       Boost::headers Threads::Threads radalign::warnings)
+                                       Boost::headers Threads::Threads OpenSSL::SSL
+                                       radalign::warnings)
 target_compile_definitions(radalign PRIVATE RADALIGN_VERSION="${PROJECT_VERSION}")

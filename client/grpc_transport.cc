@@ -1,5 +1,5 @@
-// --grpc HOST:PORT: radalign.v1.AlignmentService and grpc.health.v1.Health over an insecure channel
-// (the service listens on loopback or behind a proxy that terminates TLS).
+// --grpc HOST:PORT: radalign.v1.AlignmentService and grpc.health.v1.Health, over TLS when a --tls-*
+// flag is given (SslCredentials), with the bearer token in every call's metadata.
 #include <grpcpp/grpcpp.h>
 
 #include <atomic>
@@ -24,13 +24,22 @@ constexpr std::chrono::milliseconds kCancelPollPeriod{50};
 
 class GrpcTransport final : public Transport {
  public:
-  GrpcTransport(std::string address, double deadline_s)
-      : address_(std::move(address)), deadline_s_(deadline_s) {
+  GrpcTransport(std::string address, double deadline_s, const Credentials& credentials)
+      : address_(std::move(address)), deadline_s_(deadline_s), token_(credentials.token) {
     grpc::ChannelArguments args;
     // A Simulate response with run 0's tracks, or a Fit with residuals, passes gRPC's 4 MiB
     // default; the client takes what its server chose to send.
     args.SetMaxReceiveMessageSize(-1);
-    channel_ = grpc::CreateCustomChannel(address_, grpc::InsecureChannelCredentials(), args);
+    std::shared_ptr<grpc::ChannelCredentials> channel_credentials =
+        grpc::InsecureChannelCredentials();
+    if (credentials.tls) {
+      grpc::SslCredentialsOptions ssl;
+      ssl.pem_root_certs = credentials.ca_pem;  // empty: gRPC's default roots
+      ssl.pem_cert_chain = credentials.cert_pem;
+      ssl.pem_private_key = credentials.key_pem;
+      channel_credentials = grpc::SslCredentials(ssl);
+    }
+    channel_ = grpc::CreateCustomChannel(address_, channel_credentials, args);
     alignment_ = v1::AlignmentService::NewStub(channel_);
     health_ = grpc::health::v1::Health::NewStub(channel_);
   }
@@ -96,7 +105,9 @@ class GrpcTransport final : public Transport {
     std::jthread thread_;  // last: joined before the members it uses are destroyed
   };
 
+  // And the token: every call goes through here first.
   void SetDeadline(grpc::ClientContext& context) const {
+    if (!token_.empty()) context.AddMetadata("authorization", "Bearer " + token_);
     if (deadline_s_ <= 0) return;
     context.set_deadline(std::chrono::system_clock::now() +
                          std::chrono::duration_cast<std::chrono::system_clock::duration>(
@@ -113,6 +124,7 @@ class GrpcTransport final : public Transport {
 
   std::string address_;
   double deadline_s_;
+  std::string token_;  // empty: none sent
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::AlignmentService::Stub> alignment_;
   std::unique_ptr<grpc::health::v1::Health::Stub> health_;
@@ -120,10 +132,12 @@ class GrpcTransport final : public Transport {
 
 }  // namespace
 
-api::Result<std::unique_ptr<Transport>> MakeGrpcTransport(const TransportSpec& spec) {
+api::Result<std::unique_ptr<Transport>> MakeGrpcTransport(const TransportSpec& spec,
+                                                          Credentials credentials) {
   if (spec.address.empty())
     return api::InvalidArgument("--grpc: empty address, expected HOST:PORT");
-  return std::unique_ptr<Transport>(std::make_unique<GrpcTransport>(spec.address, spec.deadline_s));
+  return std::unique_ptr<Transport>(
+      std::make_unique<GrpcTransport>(spec.address, spec.deadline_s, credentials));
 }
 
 }  // namespace radalign::client

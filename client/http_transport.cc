@@ -1,4 +1,6 @@
-// --http URL: the service's HTTP/JSON routes (API.md) over HTTP/1.1 with Boost.Beast 1.74.
+// --http URL: the service's HTTP/JSON routes (API.md) over HTTP/1.1 with Boost.Beast 1.74; an
+// https:// URL over TLS (the server's certificate checked against --tls-ca or the system's CAs,
+// and its name or IP address against the URL's host), with --tls-cert / --tls-key if given.
 //
 // One connection per call. The operations are Beast's asynchronous ones, run on a private
 // io_context by the calling thread, because only those honour a deadline (tcp_stream's timer)
@@ -10,8 +12,10 @@
 #include <boost/asio/connect.hpp>
 #include <boost/asio/io_context.hpp>
 #include <boost/asio/ip/tcp.hpp>
+#include <boost/asio/ssl.hpp>
 #include <boost/beast/core.hpp>
 #include <boost/beast/http.hpp>
+#include <boost/beast/ssl.hpp>
 #include <charconv>
 #include <chrono>
 #include <cstdint>
@@ -30,6 +34,7 @@ namespace beast = boost::beast;
 namespace http = beast::http;
 namespace net = boost::asio;
 using tcp = net::ip::tcp;
+namespace ssl = net::ssl;
 
 constexpr std::chrono::milliseconds kCancelPollPeriod{50};
 // A Simulate response with run 0's tracks is a few MB; this bounds a misbehaving peer.
@@ -41,18 +46,20 @@ struct Url {
   std::string port;         // "80" when the URL has none
   std::string host_header;  // as written in the URL
   std::string base_path;    // "" or "/prefix", no trailing '/'
+  bool https = false;
 };
 
-// http://HOST[:PORT][/PREFIX]; "HOST:PORT" alone is taken as http.
+// http[s]://HOST[:PORT][/PREFIX]; "HOST:PORT" alone is taken as http.
 api::Result<Url> ParseUrl(const std::string& text) {
   const auto bad = [&text](std::string_view why) {
     return api::InvalidArgument("--http: '" + text + "': " + std::string(why));
   };
+  Url url;
   std::string_view rest = text;
   if (const auto scheme_end = rest.find("://"); scheme_end != std::string_view::npos) {
-    if (rest.substr(0, scheme_end) != "http") {
-      return bad("only http:// URLs are supported (terminate TLS at a proxy)");
-    }
+    const std::string_view scheme = rest.substr(0, scheme_end);
+    if (scheme != "http" && scheme != "https") return bad("expected an http:// or https:// URL");
+    url.https = scheme == "https";
     rest.remove_prefix(scheme_end + 3);
   }
   const auto path_start = rest.find('/');
@@ -61,7 +68,6 @@ api::Result<Url> ParseUrl(const std::string& text) {
   while (!path.empty() && path.back() == '/') path.remove_suffix(1);
   if (path.find_first_of("?#") != std::string_view::npos) return bad("no query or fragment");
 
-  Url url;
   url.host_header = std::string(authority);
   url.base_path = std::string(path);
   std::string_view port;
@@ -90,7 +96,7 @@ api::Result<Url> ParseUrl(const std::string& text) {
     }
     url.port = std::string(port);
   } else {
-    url.port = "80";
+    url.port = url.https ? "443" : "80";
   }
   return url;
 }
@@ -133,8 +139,13 @@ struct Reply {
 
 class HttpTransport final : public Transport {
  public:
-  HttpTransport(std::string text, Url url, double deadline_s)
-      : text_(std::move(text)), url_(std::move(url)), deadline_s_(deadline_s) {}
+  HttpTransport(std::string text, Url url, double deadline_s, std::shared_ptr<ssl::context> tls,
+                std::string token)
+      : text_(std::move(text)),
+        url_(std::move(url)),
+        deadline_s_(deadline_s),
+        tls_(std::move(tls)),
+        token_(std::move(token)) {}
 
   api::Result<v1::FitResponse> Fit(const v1::FitRequest& request) override {
     return Call<v1::FitResponse>("/v1/alignment:fit", request, nullptr);
@@ -203,19 +214,39 @@ class HttpTransport final : public Transport {
 
   api::Result<Reply> Exchange(http::verb verb, const std::string& path, std::string body,
                               const std::atomic<bool>* cancel) const {
-    net::io_context io;
-    tcp::resolver resolver(io);
-    beast::tcp_stream stream(io);
-
     http::request<http::string_body> request{verb, url_.base_path + path, 11};
     request.set(http::field::host, url_.host_header);
     request.set(http::field::user_agent, "radalign/" RADALIGN_VERSION);
     request.set(http::field::accept, "application/json");
+    if (!token_.empty()) request.set(http::field::authorization, "Bearer " + token_);
     if (verb == http::verb::post) request.set(http::field::content_type, "application/json");
     request.keep_alive(false);
     request.body() = std::move(body);
     request.prepare_payload();
 
+    net::io_context io;
+    if (tls_ == nullptr) {
+      beast::tcp_stream stream(io);
+      return Transfer(io, stream, request, cancel);
+    }
+    beast::ssl_stream<beast::tcp_stream> stream(io, *tls_);
+    // SNI for a name; the certificate is checked against the URL's host, a name or an address.
+    beast::error_code not_an_address;
+    net::ip::make_address(url_.host, not_an_address);
+    if (not_an_address) SSL_set_tlsext_host_name(stream.native_handle(), url_.host.c_str());
+    stream.set_verify_callback(ssl::host_name_verification(url_.host));
+    return Transfer(io, stream, request, cancel);
+  }
+
+  // Resolve, connect, (handshake,) send, receive: asynchronously, so that the deadline and a
+  // cancel apply to every step.
+  template <class Stream>
+  api::Result<Reply> Transfer(net::io_context& io, Stream& stream,
+                              http::request<http::string_body>& request,
+                              const std::atomic<bool>* cancel) const {
+    constexpr bool kTls = !std::is_same_v<Stream, beast::tcp_stream>;
+    tcp::resolver resolver(io);
+    beast::tcp_stream& layer = beast::get_lowest_layer(stream);
     beast::flat_buffer buffer;
     http::response_parser<http::string_body> parser;
     parser.body_limit(kMaxResponseBytes);
@@ -228,20 +259,30 @@ class HttpTransport final : public Transport {
       stage = where;
       finished = true;
     };
+    const auto send = [&] {
+      http::async_write(stream, request, [&](beast::error_code ec, std::size_t) {
+        if (ec) return finish(ec, "send");
+        http::async_read(stream, buffer, parser,
+                         [&](beast::error_code ec, std::size_t) { finish(ec, "receive"); });
+      });
+    };
     const auto timeout = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
         std::chrono::duration<double>(deadline_s_));
     resolver.async_resolve(
         url_.host, url_.port, [&](beast::error_code ec, const tcp::resolver::results_type& hosts) {
           if (ec) return finish(ec, "resolve");
           // One deadline for connect, send and receive together: each step gets what is left.
-          if (deadline_s_ > 0) stream.expires_after(timeout);
-          stream.async_connect(hosts, [&](beast::error_code ec, const tcp::endpoint&) {
+          if (deadline_s_ > 0) layer.expires_after(timeout);
+          layer.async_connect(hosts, [&](beast::error_code ec, const tcp::endpoint&) {
             if (ec) return finish(ec, "connect");
-            http::async_write(stream, request, [&](beast::error_code ec, std::size_t) {
-              if (ec) return finish(ec, "send");
-              http::async_read(stream, buffer, parser,
-                               [&](beast::error_code ec, std::size_t) { finish(ec, "receive"); });
-            });
+            if constexpr (kTls) {
+              stream.async_handshake(ssl::stream_base::client, [&](beast::error_code ec) {
+                if (ec) return finish(ec, "TLS handshake");
+                send();
+              });
+            } else {
+              send();
+            }
           });
         });
 
@@ -251,15 +292,17 @@ class HttpTransport final : public Transport {
       if (!finished && !cancelled && cancel != nullptr && cancel->load()) {
         cancelled = true;
         resolver.cancel();
-        stream.cancel();
+        layer.cancel();
       }
       if (!finished && io.stopped()) {
         return api::Error{api::ErrorCode::kInternal, Where() + ": the exchange stopped early"};
       }
     }
     beast::error_code ignored;
-    stream.socket().shutdown(tcp::socket::shutdown_both, ignored);
+    layer.socket().shutdown(tcp::socket::shutdown_both, ignored);
 
+    // A server that closes without TLS's close_notify after a complete answer is not an error.
+    if (failure == ssl::error::stream_truncated && parser.is_done()) failure = {};
     if (failure) {
       if (cancelled) return api::Error{api::ErrorCode::kCancelled, Where() + ": cancelled"};
       if (failure == beast::error::timeout) {
@@ -279,15 +322,56 @@ class HttpTransport final : public Transport {
   std::string text_;  // the URL as given, for messages
   Url url_;
   double deadline_s_;
+  std::shared_ptr<ssl::context> tls_;  // null for http://
+  std::string token_;                  // empty: none sent
 };
+
+// The client's TLS context: TLS 1.2 or later, the peer verified against --tls-ca (else the
+// system's CAs), and a client certificate when given.
+api::Result<std::shared_ptr<ssl::context>> ClientTls(const Credentials& credentials) {
+  auto context = std::make_shared<ssl::context>(ssl::context::tls_client);
+  context->set_options(ssl::context::default_workarounds | ssl::context::no_sslv2 |
+                       ssl::context::no_sslv3 | ssl::context::no_tlsv1 | ssl::context::no_tlsv1_1);
+  beast::error_code ec;
+  const auto fail = [&](std::string_view flag) {
+    return api::InvalidArgument(std::string(flag) + ": " + ec.message());
+  };
+  if (credentials.ca_pem.empty()) {
+    context->set_default_verify_paths(ec);
+  } else {
+    context->add_certificate_authority(net::buffer(credentials.ca_pem), ec);
+  }
+  if (ec) return fail("--tls-ca");
+  context->set_verify_mode(ssl::verify_peer);
+  if (!credentials.cert_pem.empty()) {
+    context->use_certificate_chain(net::buffer(credentials.cert_pem), ec);
+    if (ec) return fail("--tls-cert");
+    context->use_private_key(net::buffer(credentials.key_pem), ssl::context::pem, ec);
+    if (ec) return fail("--tls-key");
+  }
+  return context;
+}
 
 }  // namespace
 
-api::Result<std::unique_ptr<Transport>> MakeHttpTransport(const TransportSpec& spec) {
+api::Result<std::unique_ptr<Transport>> MakeHttpTransport(const TransportSpec& spec,
+                                                          const SecuritySpec& security) {
   auto url = ParseUrl(spec.address);
   if (!url.ok()) return url.error();
+  auto credentials = LoadCredentials(security, url->https);
+  if (!credentials.ok()) return credentials.error();
+  if (!url->https && !credentials->ca_pem.empty()) {
+    return api::InvalidArgument("--tls-ca: the --http URL is not https://");
+  }
+  std::shared_ptr<ssl::context> tls;
+  if (url->https) {
+    auto context = ClientTls(*credentials);
+    if (!context.ok()) return context.error();
+    tls = std::move(context.value());
+  }
   return std::unique_ptr<Transport>(
-      std::make_unique<HttpTransport>(spec.address, std::move(url).value(), spec.deadline_s));
+      std::make_unique<HttpTransport>(spec.address, std::move(url).value(), spec.deadline_s,
+                                      std::move(tls), std::move(credentials->token)));
 }
 
 }  // namespace radalign::client

@@ -264,6 +264,10 @@ api::Result<bool> ParseCommonFlag(ArgumentReader& reader, const ArgumentReader::
     options.transport.kind =
         arg.name == "--grpc" ? TransportSpec::Kind::kGrpc : TransportSpec::Kind::kHttp;
     options.transport.address = std::move(address).value();
+  } else if (IsSecurityFlag(arg.name)) {
+    auto file = reader.Value(arg);
+    if (!file.ok()) return file.error();
+    if (auto bad = SetSecurityFlag(arg.name, *file, &options.transport.security)) return *bad;
   } else if (arg.name == "--deadline-s") {
     auto text = reader.Value(arg);
     if (!text.ok()) return text.error();
@@ -395,7 +399,7 @@ int RunFit(std::vector<std::string_view> args) {
   auto options = ParseFitArguments(std::move(args));
   if (!options.ok()) return Report(FromError(options.error()));
   if (options->help) {
-    std::cout << kFitUsage;
+    std::cout << kFitUsage << kSecurityUsage;
     return kExitOk;
   }
   auto transport = MakeTransport(options->transport);
@@ -433,7 +437,7 @@ int RunHealth(std::vector<std::string_view> args) {
     if (!*known) return Report(FromError(UnknownFlag("health", next->name)));
   }
   if (options.help) {
-    std::cout << kHealthUsage;
+    std::cout << kHealthUsage << kSecurityUsage;
     return kExitOk;
   }
   if (options.transport.kind == TransportSpec::Kind::kLocal) {
@@ -496,7 +500,7 @@ int RunSimulate(std::vector<std::string_view> args) {
   if (!parsed.ok()) return Report(FromError(parsed.error()));
   const SimulateOptions& options = *parsed;
   if (options.common.help) {
-    std::cout << kSimulateUsage;
+    std::cout << kSimulateUsage << kSecurityUsage;
     return kExitOk;
   }
 

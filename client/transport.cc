@@ -83,10 +83,13 @@ api::Result<std::unique_ptr<Transport>> MakeTransport(const TransportSpec& spec)
   switch (spec.kind) {
     case TransportSpec::Kind::kLocal:
       return std::unique_ptr<Transport>(std::make_unique<LocalTransport>());
-    case TransportSpec::Kind::kGrpc:
-      return MakeGrpcTransport(spec);
+    case TransportSpec::Kind::kGrpc: {
+      auto credentials = LoadCredentials(spec.security, false);
+      if (!credentials.ok()) return credentials.error();
+      return MakeGrpcTransport(spec, std::move(credentials.value()));
+    }
     case TransportSpec::Kind::kHttp:
-      return MakeHttpTransport(spec);
+      return MakeHttpTransport(spec, spec.security);
   }
   return api::Error{api::ErrorCode::kInternal, "unknown transport"};
 }

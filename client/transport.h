@@ -16,6 +16,7 @@
 #include "api/alignment_api.h"
 #include "api/error.h"
 #include "radalign/v1/alignment.pb.h"
+#include "security.h"
 
 namespace radalign::client {
 
@@ -48,9 +49,11 @@ struct TransportSpec {
   Kind kind = Kind::kGrpc;
   std::string address = kDefaultGrpcAddress;  // HOST:PORT for gRPC, a base URL for HTTP
   double deadline_s = kDefaultDeadlineS;      // per remote call, from sending to the last byte
+  SecuritySpec security;                      // TLS and the token, for the remote transports
 };
 
-// kInvalidArgument for an address or URL that cannot be used (naming the flag).
+// kInvalidArgument for an address or URL that cannot be used, or a security file that cannot be
+// read (naming the flag).
 api::Result<std::unique_ptr<Transport>> MakeTransport(const TransportSpec& spec);
 
 // The api::Error for a gRPC status code (over HTTP, the error body's code number). Request errors
@@ -63,7 +66,9 @@ api::Error ErrorFromGrpcCode(grpc::StatusCode grpc_code, std::string message,
 std::string FormatSeconds(double seconds);
 
 // Per transport (grpc_transport.cc, http_transport.cc).
-api::Result<std::unique_ptr<Transport>> MakeGrpcTransport(const TransportSpec& spec);
-api::Result<std::unique_ptr<Transport>> MakeHttpTransport(const TransportSpec& spec);
+api::Result<std::unique_ptr<Transport>> MakeGrpcTransport(const TransportSpec& spec,
+                                                          Credentials credentials);
+api::Result<std::unique_ptr<Transport>> MakeHttpTransport(const TransportSpec& spec,
+                                                          const SecuritySpec& security);
 
 }  // namespace radalign::client
