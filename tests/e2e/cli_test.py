@@ -209,8 +209,16 @@ class CliTest(unittest.TestCase):
 
     def test_bad_transport_flags_exit_2(self):
         request = self.write("request.json", self.noiseless_request())
-        self.assert_bad_input(run("fit", "--http", "https://127.0.0.1:8443", request),
-                              "--http", "only http://")
+        self.assert_bad_input(run("fit", "--http", "ftp://127.0.0.1:8443", request),
+                              "--http", "expected an http:// or https:// URL")
+        self.assert_bad_input(run("fit", "--tls-cert", request, request),
+                              "--tls-cert and --tls-key: give both or neither")
+        self.assert_bad_input(run("fit", "--tls-ca", "/nonexistent/ca.pem", request),
+                              "--tls-ca: cannot read '/nonexistent/ca.pem'")
+        self.assert_bad_input(run("fit", "--token-file", "/nonexistent/token", request),
+                              "--token-file: cannot read")
+        self.assert_bad_input(run("fit", "--http", "http://127.0.0.1:1", "--tls-ca", request,
+                                  request), "--tls-ca: the --http URL is not https://")
         self.assert_bad_input(run("fit", "--http", "http://127.0.0.1:99999", request),
                               "--http", "port '99999'")
         self.assert_bad_input(run("fit", "--grpc", "", request), "--grpc: empty address")
