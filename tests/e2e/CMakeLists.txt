@@ -22,3 +22,11 @@ add_test(NAME container_test
                  ${RADALIGN_VECTORS_DIR}/fit_noisy_raw.json)
 set_tests_properties(docker_manifests_test container_test PROPERTIES SKIP_RETURN_CODE 77)
 set_tests_properties(container_test PROPERTIES TIMEOUT 1800 COST 10000 LABELS container)
+
+# Security: TLS, mutual TLS, bearer tokens, the metrics listener and the CLI over TLS, with
+# certificates made at test time by openssl.
+add_test(NAME security_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/security_test.py
+                 --server $<TARGET_FILE:radalign-server> --cli $<TARGET_FILE:radalign>
+                 --vectors ${RADALIGN_VECTORS_DIR} --proto ${PROJECT_SOURCE_DIR}/proto)
+set_tests_properties(security_test PROPERTIES TIMEOUT 300)
