@@ -13,7 +13,7 @@ RUN apt-get update \
       libeigen3-dev libnlopt-cxx-dev \
       protobuf-compiler libprotobuf-dev \
       libgrpc++-dev protobuf-compiler-grpc libboost-dev prometheus-cpp-dev libsimdjson-dev \
-      golang-github-gogo-googleapis-dev grpc-proto \
+      golang-github-gogo-googleapis-dev grpc-proto libssl-dev \
  && apt-get clean && rm -rf /var/lib/apt/lists/*
 
 # .dockerignore keeps the context to the sources, so only a source change reruns the build.
@@ -42,16 +42,24 @@ RUN if ldd /usr/local/bin/radalign-server /usr/local/bin/radalign | grep 'not fo
 # Numeric, so Kubernetes' runAsNonRoot can check it without reading /etc/passwd.
 USER 10001:10001
 # Inside the container listen on every interface; publish the ports to choose who can reach them.
+# /metrics and the probes on their own plain-HTTP port, so that Prometheus and the health checks
+# need neither a certificate nor a token when the API ports use TLS.
 # Drain for 8 s on SIGTERM: under the 10 s that `docker stop` and `podman stop` wait before SIGKILL.
+# TLS and tokens are off here; turn them on with files mounted read-only (README "Security"):
+#   -v ./tls:/etc/radalign/tls:ro -e RADALIGN_TLS_CERT=/etc/radalign/tls/tls.crt
+#   -e RADALIGN_TLS_KEY=/etc/radalign/tls/tls.key [-e RADALIGN_TLS_CLIENT_CA=/etc/radalign/tls/ca.crt]
+#   -v ./auth:/etc/radalign/auth:ro -e RADALIGN_AUTH_TOKENS_FILE=/etc/radalign/auth/tokens
 ENV RADALIGN_GRPC_LISTEN=0.0.0.0:50051 \
     RADALIGN_HTTP_LISTEN=0.0.0.0:8080 \
+    RADALIGN_METRICS_LISTEN=0.0.0.0:8081 \
     RADALIGN_DRAIN_TIMEOUT_S=8
-EXPOSE 50051 8080
-# grpc.health.v1 Check on the gRPC port the environment names, with the image's own CLI: the same
-# check as the Kubernetes probes, and no package added (slim has no HTTP client; curl would bring
-# 7.7 MB and 16 libraries, LDAP, Kerberos and SSH among them). Exit 1 unless SERVING.
+EXPOSE 50051 8080 8081
+# /healthz and /readyz on the metrics port the environment names, with the image's own CLI: the same
+# check as the Kubernetes probes, with or without TLS on the API ports, and no package added (slim has
+# no HTTP client; curl would bring 7.7 MB and 16 libraries, LDAP, Kerberos and SSH among them).
+# Exit 1 unless both answer 200.
 HEALTHCHECK --interval=10s --timeout=3s --start-period=5s --retries=3 \
-  CMD radalign health --grpc "127.0.0.1:${RADALIGN_GRPC_LISTEN##*:}" --deadline-s 2
+  CMD radalign health --http "http://127.0.0.1:${RADALIGN_METRICS_LISTEN##*:}" --deadline-s 2
 # The server drains in-flight requests on SIGTERM and exits 0; it runs as PID 1, so it must (and does)
 # handle the signal itself.
 STOPSIGNAL SIGTERM

@@ -1,6 +1,7 @@
 #!/usr/bin/python3
 """Checks docker/'s YAML without a cluster: every file parses, and the files agree with each other
-and with the Dockerfile (ports, user, probes, selectors, grace period, scrape target).
+and with the Dockerfile (ports, user, probes, selectors, grace period, scrape target, and the TLS and
+token files: from Secrets mounted read-only that only the server's group can read).
 
 kubectl and a schema validator are not available here, so field names are not checked against the
 Kubernetes API; what is checked are the mistakes that a YAML parser accepts and a cluster would only
@@ -51,6 +52,11 @@ listen_ports = {name: int(value.rsplit(":", 1)[1]) for name, value in image_env.
                 if name.endswith("_LISTEN")}
 check(set(listen_ports.values()) == exposed,
       f"Dockerfile: EXPOSE {sorted(exposed)} but listens on {listen_ports}")
+healthcheck = re.search(r"^HEALTHCHECK [^\n]*\\\n[^\n]*", dockerfile, re.M)
+if "RADALIGN_METRICS_LISTEN" in image_env and healthcheck:
+    # The API ports may use TLS (or want a token); the metrics port never does.
+    check("RADALIGN_METRICS_LISTEN" in healthcheck.group(0),
+          "Dockerfile: HEALTHCHECK should ask the metrics port, which needs no TLS")
 
 # Kubernetes: every file parses, the kustomization lists them all.
 k8s = {}
@@ -95,11 +101,65 @@ if image_user:
 check(container.get("securityContext", {}).get("readOnlyRootFilesystem") is True,
       "Deployment: root filesystem is writable (the container test runs --read-only)")
 
-for probe in ("readinessProbe", "livenessProbe"):
-    grpc_probe = container.get(probe, {}).get("grpc")
+def env_value(name):
+    return env.get(name, {}).get("value", image_env.get(name))
+
+
+tls = env_value("RADALIGN_TLS_CERT")
+check(bool(tls) == bool(env_value("RADALIGN_TLS_KEY")),
+      "Deployment: RADALIGN_TLS_CERT and RADALIGN_TLS_KEY go together")
+check(not env_value("RADALIGN_TLS_CLIENT_CA") or tls,
+      "Deployment: RADALIGN_TLS_CLIENT_CA needs RADALIGN_TLS_CERT")
+metrics_port = listen_ports.get("RADALIGN_METRICS_LISTEN")
+if env_value("RADALIGN_METRICS_LISTEN"):
+    metrics_port = int(env_value("RADALIGN_METRICS_LISTEN").rsplit(":", 1)[1])
+    check(ports.get("metrics") == metrics_port,
+          f"Deployment: container port 'metrics' is not RADALIGN_METRICS_LISTEN's {metrics_port}")
+
+
+def probe_port(port):
+    return ports.get(port, port)
+
+
+# The kubelet's gRPC probe cannot speak TLS: with TLS on, the probes go to the plain metrics port.
+for probe, path in (("readinessProbe", "/readyz"), ("livenessProbe", "/healthz")):
+    spec_probe = container.get(probe, {})
+    if tls:
+        http_probe = spec_probe.get("httpGet")
+        if check(http_probe, f"Deployment: with TLS, {probe} should be an httpGet on the metrics port"):
+            check(metrics_port and probe_port(http_probe.get("port")) == metrics_port,
+                  f"Deployment: {probe} port {http_probe.get('port')} is not the metrics port {metrics_port}")
+            check(http_probe.get("path") == path, f"Deployment: {probe} path is not {path}")
+            check(http_probe.get("scheme", "HTTP") == "HTTP",
+                  f"Deployment: {probe} scheme should be HTTP (the metrics port has no TLS)")
+        continue
+    grpc_probe = spec_probe.get("grpc")
     if check(grpc_probe, f"Deployment: {probe} is not a native gRPC probe"):
         check(grpc_probe.get("port") == ports.get("grpc"),
               f"Deployment: {probe} port {grpc_probe.get('port')} is not the grpc port {ports.get('grpc')}")
+
+# Key material and tokens: files of Secrets, mounted read-only, readable by the server's group only.
+volumes = {v["name"]: v for v in spec.get("volumes", [])}
+mounts = container.get("volumeMounts", [])
+for name in ("RADALIGN_TLS_CERT", "RADALIGN_TLS_KEY", "RADALIGN_TLS_CLIENT_CA",
+             "RADALIGN_AUTH_TOKENS_FILE"):
+    path = env_value(name)
+    if not path:
+        continue
+    mount = next((m for m in mounts if path.startswith(m["mountPath"].rstrip("/") + "/")), None)
+    if not check(mount, f"Deployment: {name}={path} is under no volumeMount"):
+        continue
+    check(mount.get("readOnly") is True, f"Deployment: the mount of {name} is not readOnly")
+    secret = volumes.get(mount["name"], {}).get("secret")
+    if not check(secret, f"Deployment: {name} is not from a Secret volume"):
+        continue
+    mode = secret.get("defaultMode", 0o644)
+    check(mode & 0o007 == 0, f"Deployment: {name}'s Secret has defaultMode {mode:o}: others can read it")
+    check(security.get("fsGroup") == security.get("runAsGroup"),
+          f"Deployment: fsGroup {security.get('fsGroup')} is not runAsGroup, so the server cannot read {name}")
+scrape_port = metrics_port or ports.get("http")
+check(str(pod["metadata"].get("annotations", {}).get("prometheus.io/port")) == str(scrape_port),
+      f"Deployment: prometheus.io/port is not the port of /metrics ({scrape_port})")
 
 resources = container.get("resources", {})
 for kind in ("cpu", "memory"):
@@ -153,8 +213,8 @@ check(float(stop_s.rstrip("s")) > float(image_env.get("RADALIGN_DRAIN_TIMEOUT_S"
 prometheus = yaml.safe_load((docker / "prometheus.yml").read_text())
 targets = [t for job in prometheus["scrape_configs"] for sc in job.get("static_configs", [])
            for t in sc["targets"]]
-check(f"radalign:{ports.get('http')}" in targets,
-      f"prometheus.yml: targets {targets}, want radalign:{ports.get('http')}")
+check(f"radalign:{scrape_port}" in targets,
+      f"prometheus.yml: targets {targets}, want radalign:{scrape_port} (where /metrics is)")
 if shutil.which("promtool"):
     result = subprocess.run(["promtool", "check", "config", str(docker / "prometheus.yml")],
                             capture_output=True, text=True)

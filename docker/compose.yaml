@@ -12,6 +12,7 @@ services:
     ports:
       - "127.0.0.1:50051:50051"
       - "127.0.0.1:8080:8080"
+      - "127.0.0.1:8081:8081"
     # The same limits and hardening as the container test and the Kubernetes Deployment.
     ulimits:
       nofile: {soft: 20000, hard: 20000}

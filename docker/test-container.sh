@@ -91,13 +91,16 @@ done
 logs=$(podman logs "$container" 2>&1)
 grep -q 'grpc listening on 0.0.0.0:50051' <<<"$logs" || fail "no 'grpc listening' line: $logs"
 grep -q 'http listening on 0.0.0.0:8080' <<<"$logs" || fail "no 'http listening' line: $logs"
+grep -q 'metrics listening on 0.0.0.0:8081' <<<"$logs" || fail "no 'metrics listening' line: $logs"
+in_container_net curl -fsS --max-time 5 -o /dev/null http://127.0.0.1:8081/metrics ||
+  fail "/metrics does not answer on the metrics port"
 echo "started, /healthz answers: $(elapsed "$t")"
 
 # The image's own HEALTHCHECK command, run by podman inside the container.
 podman healthcheck run "$container" >/dev/null || fail "the image's HEALTHCHECK reports unhealthy"
 # ... and it can fail: the same command against a closed port.
 health_cmd=$(podman inspect -f '{{index .Config.Healthcheck.Test 1}}' "$container")
-if podman exec -e RADALIGN_GRPC_LISTEN=0.0.0.0:1 "$container" sh -c "$health_cmd" >/dev/null 2>&1; then
+if podman exec -e RADALIGN_METRICS_LISTEN=0.0.0.0:1 "$container" sh -c "$health_cmd" >/dev/null 2>&1; then
   fail "HEALTHCHECK passes on a closed port"
 fi
 echo "HEALTHCHECK: healthy (and unhealthy on a closed port)"
