@@ -51,7 +51,7 @@ struct RouteShape {
 };
 
 std::vector<RouteShape> RouteShapes() {
-  const std::vector<int> compute = {200, 400, 408, 413, 415, 429, 500, 501, 503, 504};
+  const std::vector<int> compute = {200, 400, 401, 408, 413, 415, 429, 500, 501, 503, 504};
   return {
       {HttpRoute::kFit, {HttpMethod::kPost}, compute},
       {HttpRoute::kSimulate, {HttpMethod::kPost}, compute},

@@ -55,7 +55,7 @@ class Metrics {
   std::string Serialize() const;
 
  private:
-  static constexpr std::array<int, 12> kHttpStatuses = {200, 400, 404, 405, 408, 413,
+  static constexpr std::array<int, 13> kHttpStatuses = {200, 400, 401, 404, 405, 408, 413,
                                                         415, 429, 500, 501, 503, 504};
 
   // The constructor's parts: the families of each kind, with their label sets.

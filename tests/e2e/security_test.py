@@ -266,6 +266,11 @@ class TlsAndTokensTest(unittest.TestCase):
                 error = json.loads(body)
                 self.assertEqual(error["code"], 16)  # UNAUTHENTICATED
                 self.assertIn(fragment, error["message"])
+        _, _, _, metrics = curl(f"http://{self.server.metrics_address}/metrics")
+        refused = re.search(r'^http_requests_total\{code="401",method="POST",'
+                            r'route="/v1/alignment:fit"\} (\S+)$', metrics, re.M)
+        self.assertTrue(refused, "no 401 series for Fit")
+        self.assertGreaterEqual(float(refused.group(1)), 3)
 
     def test_probes_stay_open_and_metrics_move_to_their_listener(self):
         for path in ("/healthz", "/readyz"):
