@@ -2,7 +2,9 @@
 # Builds the image with podman, runs it, and checks it as a user would: /healthz, the image's
 # HEALTHCHECK, gRPC health, one Fit over HTTP, one over gRPC and one with the image's own CLI (same
 # biases, and the vector's least-squares optimum), a non-root process, and SIGTERM ending it with
-# exit 0.
+# exit 0. Then the TLS deployment of the README: certificate, key and tokens mounted read-only and
+# readable by the image's user only, HTTPS and the CLI's gRPC over TLS with a token (the same answer),
+# a 401 without one, plaintext refused, and the HEALTHCHECK on the metrics port.
 #
 #   bash docker/test-container.sh [VECTOR.json]     (default ../shared/vectors/fit_noisy_raw.json)
 #
@@ -25,7 +27,7 @@ elapsed() { awk -v a="$1" -v b="$(now)" 'BEGIN { printf "%.1f s", b - a }'; }
 command -v podman >/dev/null || skip_because "podman is not installed"
 [ "$(id -u)" -eq 0 ] || skip_because "needs root (rootful podman with runc, and nsenter)"
 [ -x "$runtime" ] || skip_because "no OCI runtime at $runtime"
-for tool in nsenter curl protoc /usr/bin/grpc_python_plugin; do
+for tool in nsenter curl protoc /usr/bin/grpc_python_plugin openssl; do
   command -v "$tool" >/dev/null || skip_because "$tool is not installed"
 done
 /usr/bin/python3 -c 'import grpc, google.protobuf' 2>/dev/null || skip_because "no python3-grpcio"
@@ -33,8 +35,10 @@ done
 
 work=$(mktemp -d)
 container=radalign-test-$$
+tls_container=radalign-test-tls-$$
 cleanup() {
   podman rm -f --time 0 "$container" >/dev/null 2>&1 || true
+  podman rm -f --time 0 "$tls_container" >/dev/null 2>&1 || true
   rm -rf "$work"
 }
 trap cleanup EXIT
@@ -174,4 +178,72 @@ podman stop --time 30 "$container" >/dev/null 2>&1 || fail "podman stop failed"
 code=$(podman inspect -f '{{.State.ExitCode}}' "$container")
 [ "$code" = 0 ] || fail "exit code $code after podman stop: $(podman logs --tail 20 "$container" 2>&1)"
 echo "podman stop (SIGTERM): exit 0 after $(elapsed "$t")"
+
+# --- TLS and tokens, the files mounted read-only (README "Security") ----------------------------
+t=$(now)
+tls=$work/tls
+auth=$work/auth
+mkdir -p "$tls" "$auth"
+quiet "$work/openssl.log" openssl req -x509 -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes \
+  -keyout "$work/ca.key" -out "$work/ca.pem" -days 2 -subj "/CN=radalign container test CA"
+quiet "$work/openssl.log" openssl req -newkey ec -pkeyopt ec_paramgen_curve:prime256v1 -nodes \
+  -keyout "$tls/tls.key" -out "$work/server.csr" -subj "/CN=localhost"
+printf 'subjectAltName=IP:127.0.0.1,DNS:localhost\n' >"$work/san.ext"
+quiet "$work/openssl.log" openssl x509 -req -in "$work/server.csr" -CA "$work/ca.pem" \
+  -CAkey "$work/ca.key" -CAcreateserial -out "$tls/tls.crt" -days 2 -extfile "$work/san.ext"
+cp "$work/ca.pem" "$tls/ca.crt"
+token=container-test-token-$$
+printf '# test\n%s\n' "$token" >"$auth/tokens"
+# Readable by the image's user only, as the Deployment's Secrets are (mode 0440, group 10001).
+chown -R 10001:10001 "$tls" "$auth"
+chmod 0440 "$tls/tls.key" "$tls/tls.crt" "$tls/ca.crt" "$auth/tokens"
+podman --runtime "$runtime" run -d --name "$tls_container" \
+  --ulimit nofile=20000:20000 --ulimit nproc=1000:1000 \
+  --network none --read-only --cap-drop=ALL --security-opt=no-new-privileges \
+  -v "$tls:/etc/radalign/tls:ro" -v "$auth:/etc/radalign/auth:ro" \
+  -e RADALIGN_TLS_CERT=/etc/radalign/tls/tls.crt -e RADALIGN_TLS_KEY=/etc/radalign/tls/tls.key \
+  -e RADALIGN_AUTH_TOKENS_FILE=/etc/radalign/auth/tokens \
+  "$image_id" >/dev/null 2>"$work/run-tls.log" || fail "podman run (TLS): $(cat "$work/run-tls.log")"
+pid=$(podman inspect -f '{{.State.Pid}}' "$tls_container")
+[ "$pid" -gt 0 ] || fail "TLS container did not start: $(podman logs "$tls_container" 2>&1)"
+ready=""
+for _ in $(seq 1 100); do
+  if in_container_net curl -fsS --max-time 1 -o /dev/null http://127.0.0.1:8081/readyz 2>/dev/null; then
+    ready=yes
+    break
+  fi
+  [ "$(podman inspect -f '{{.State.Running}}' "$tls_container")" = true ] ||
+    fail "TLS server exited: $(podman logs "$tls_container" 2>&1)"
+  sleep 0.1
+done
+[ -n "$ready" ] || fail "TLS: /readyz did not answer within 10 s: $(podman logs "$tls_container" 2>&1)"
+podman healthcheck run "$tls_container" >/dev/null || fail "TLS: the HEALTHCHECK reports unhealthy"
+https_fit() {
+  in_container_net curl -sS --max-time 30 --cacert "$work/ca.pem" -o "$work/https.json" \
+    -w '%{http_code}' -X POST -H 'content-type: application/json' "$@" \
+    --data-binary @"$work/request.json" https://127.0.0.1:8080/v1/alignment:fit
+}
+status=$(https_fit -H "authorization: Bearer $token") || fail "TLS: HTTPS Fit failed"
+[ "$status" = 200 ] || fail "TLS: HTTPS Fit with the token: $status $(cat "$work/https.json")"
+cp "$work/https.json" "$work/https-ok.json"
+status=$(https_fit) || fail "TLS: HTTPS Fit without a token failed"
+[ "$status" = 401 ] || fail "TLS: HTTPS Fit without a token: $status, want 401"
+if in_container_net curl -sS --max-time 5 -o /dev/null http://127.0.0.1:8080/healthz 2>/dev/null; then
+  fail "TLS: plaintext HTTP on the TLS port was answered"
+fi
+# The image's CLI over gRPC with TLS and the token, trusting the CA from the read-only mount.
+podman exec -i -e RADALIGN_TOKEN="$token" "$tls_container" radalign fit --grpc 127.0.0.1:50051 \
+  --tls-ca /etc/radalign/tls/ca.crt --deadline-s 30 - <"$work/request.json" \
+  >"$work/cli-tls.json" || fail "TLS: radalign fit --grpc --tls-ca inside the container failed"
+/usr/bin/python3 - "$work/http.json" "$work/https-ok.json" "$work/cli-tls.json" <<'PY'
+import json, sys
+plain, *tls = (json.load(open(p))["bias"] for p in sys.argv[1:])
+if any(bias != plain for bias in tls):
+    sys.exit(f"TLS: biases {tls} differ from the plaintext answer {plain}")
+PY
+podman stop --time 30 "$tls_container" >/dev/null 2>&1 || fail "podman stop (TLS) failed"
+code=$(podman inspect -f '{{.State.ExitCode}}' "$tls_container")
+[ "$code" = 0 ] || fail "TLS: exit code $code after podman stop"
+echo "TLS: HTTPS and gRPC (CLI) Fit with the token = the plaintext answer, 401 without," \
+  "plaintext refused, HEALTHCHECK healthy; files read-only as uid 10001: $(elapsed "$t")"
 echo "container test passed in $(elapsed "$t0")"
