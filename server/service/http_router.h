@@ -16,6 +16,7 @@
 #include <string_view>
 
 #include "api/error.h"
+#include "service/auth.h"
 #include "service/routes.h"
 
 namespace radalign::service {
@@ -44,6 +45,19 @@ struct RequestFraming {
 // are smuggled), or chunked not the final coding: 400; another coding before chunked: 501. The
 // connection must close after any of them, since the body's end is unknown.
 std::optional<api::Error> CheckFraming(const RequestFraming& framing);
+// What one listener serves: --metrics-listen splits the routes between two, and the bearer
+// tokens guard Fit and Simulate.
+struct ListenerPolicy {
+  bool api_routes = true;                // Fit and Simulate
+  bool metrics_route = true;             // /metrics
+  const BearerTokens* tokens = nullptr;  // null: no token needed
+};
+
+// Applies `policy` to a decision of RouteRequest: a route this listener does not serve is a 404,
+// and Fit or Simulate without an accepted token UNAUTHENTICATED (before a 415 or 413, so that
+// nothing more is learnt without one; a 405 stays). `authorization`: the header, empty if absent.
+void ScreenRoute(std::string_view target, std::string_view authorization,
+                 const ListenerPolicy& policy, RouteDecision* decision);
 
 // True for application/json, with any parameters ("; charset=utf-8"), in any letter case.
 bool IsJsonMediaType(std::string_view content_type);

@@ -73,10 +73,87 @@ Setter Bytes(std::uint64_t ServerOptions::*field, std::uint64_t min) {
   };
 }
 
+Setter Path(std::string ServerOptions::*field) {
+  return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
+    if (value.empty()) return std::string("an empty file name");
+    options->*field = value;
+    return std::nullopt;
+  };
+}
+
 std::string Number(double value) {
   char buffer[32];
   std::snprintf(buffer, sizeof buffer, "%g", value);
   return buffer;
+}
+
+std::vector<Flag> ServiceFlags() {
+  return {
+      {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
+       "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
+       Address(&ServerOptions::grpc_listen)},
+      {"--http-listen", "RADALIGN_HTTP_LISTEN", "HOST:PORT",
+       "HTTP address; port 0 picks a free port", [](auto& o) { return o.http_listen; },
+       Address(&ServerOptions::http_listen)},
+      {"--workers", "RADALIGN_WORKERS", "N",
+       "compute threads shared by both transports; 0: one per core",
+       [](auto& o) { return std::to_string(o.workers); },
+       Integer(&ServerOptions::workers, 0, 1024)},
+      {"--max-queued", "RADALIGN_MAX_QUEUED", "N",
+       "requests waiting for a worker; beyond: RESOURCE_EXHAUSTED (HTTP 429)",
+       [](auto& o) { return std::to_string(o.max_queued); },
+       Integer(&ServerOptions::max_queued, 1, 1'000'000)},
+      {"--max-message-bytes", "RADALIGN_MAX_MESSAGE_BYTES", "BYTES",
+       "largest gRPC request and HTTP body (HTTP 413 beyond)",
+       [](auto& o) { return std::to_string(o.max_message_bytes); },
+       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+         const auto parsed = ParseNumber<std::uint64_t>(value);
+         constexpr std::uint64_t kMax = std::numeric_limits<int>::max();  // gRPC takes an int
+         if (!parsed || *parsed < 1024 || *parsed > kMax) {
+           return "'" + value + "' is not a byte count in [1024, " + std::to_string(kMax) + "]";
+         }
+         o->max_message_bytes = *parsed;
+         return std::nullopt;
+       }},
+      {"--drain-timeout-s", "RADALIGN_DRAIN_TIMEOUT_S", "SECONDS",
+       "on SIGTERM/SIGINT, wait this long for requests in flight, then cancel them",
+       [](auto& o) { return Number(o.drain_timeout_s); }, Seconds(&ServerOptions::drain_timeout_s)},
+      {"--header-timeout-s", "RADALIGN_HEADER_TIMEOUT_S", "SECONDS",
+       "HTTP: time to receive a request header; also the keep-alive idle time",
+       [](auto& o) { return Number(o.header_timeout_s); },
+       Seconds(&ServerOptions::header_timeout_s)},
+      {"--read-timeout-s", "RADALIGN_READ_TIMEOUT_S", "SECONDS",
+       "HTTP: time to receive a request body, and to write a response",
+       [](auto& o) { return Number(o.read_timeout_s); }, Seconds(&ServerOptions::read_timeout_s)},
+      {"--http-threads", "RADALIGN_HTTP_THREADS", "N", "HTTP I/O threads (they never compute)",
+       [](auto& o) { return std::to_string(o.http_threads); },
+       Integer(&ServerOptions::http_threads, 1, 256)},
+      {"--simulate-threads", "RADALIGN_SIMULATE_THREADS", "N",
+       "threads of one Simulate's Monte Carlo; 0: one per core",
+       [](auto& o) { return std::to_string(o.simulate_threads); },
+       Integer(&ServerOptions::simulate_threads, 0, 1024)},
+      {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
+       "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
+       [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
+       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+         if (value != "batch" && value != "normal") return "'" + value + "' is not batch or normal";
+         o->batch_scheduling = value == "batch";
+         return std::nullopt;
+       }},
+      {"--log-requests", "RADALIGN_LOG_REQUESTS", "true|false",
+       "one logfmt line per request on stderr",
+       [](auto& o) { return std::string(o.log_requests ? "true" : "false"); },
+       [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
+         if (value == "true" || value == "1") {
+           o->log_requests = true;
+         } else if (value == "false" || value == "0") {
+           o->log_requests = false;
+         } else {
+           return "'" + value + "' is not true or false";
+         }
+         return std::nullopt;
+       }},
+  };
 }
 
 // README "Connections": caps and timeouts of connections, per transport.
@@ -121,80 +198,53 @@ std::vector<Flag> ConnectionFlags() {
   };
 }
 
+// README "Security".
+std::vector<Flag> SecurityFlags() {
+  return {
+      {"--tls-cert", "RADALIGN_TLS_CERT", "FILE",
+       "PEM certificate chain: gRPC over TLS and HTTPS on the API listeners (with --tls-key)",
+       [](auto&) { return std::string("none (plaintext)"); }, Path(&ServerOptions::tls_cert)},
+      {"--tls-key", "RADALIGN_TLS_KEY", "FILE", "PEM private key of --tls-cert",
+       [](auto&) { return std::string("none"); }, Path(&ServerOptions::tls_key)},
+      {"--tls-client-ca", "RADALIGN_TLS_CLIENT_CA", "FILE",
+       "PEM CA certificates: require and verify client certificates (mutual TLS)",
+       [](auto&) { return std::string("none"); }, Path(&ServerOptions::tls_client_ca)},
+      {"--auth-tokens-file", "RADALIGN_AUTH_TOKENS_FILE", "FILE",
+       "bearer tokens, one a line: Fit and Simulate then need 'authorization: Bearer <token>'",
+       [](auto&) { return std::string("none (no tokens)"); },
+       Path(&ServerOptions::auth_tokens_file)},
+      {"--metrics-listen", "RADALIGN_METRICS_LISTEN", "HOST:PORT",
+       "serve /metrics (plain HTTP, with /healthz and /readyz) here and not on --http-listen",
+       [](auto&) { return std::string("none (on --http-listen)"); },
+       Address(&ServerOptions::metrics_listen)},
+  };
+}
+
 const std::vector<Flag>& Flags() {
   static const std::vector<Flag> flags = [] {
-    std::vector<Flag> all = {
-        {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
-         "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
-         Address(&ServerOptions::grpc_listen)},
-        {"--http-listen", "RADALIGN_HTTP_LISTEN", "HOST:PORT",
-         "HTTP address; port 0 picks a free port", [](auto& o) { return o.http_listen; },
-         Address(&ServerOptions::http_listen)},
-        {"--workers", "RADALIGN_WORKERS", "N",
-         "compute threads shared by both transports; 0: one per core",
-         [](auto& o) { return std::to_string(o.workers); },
-         Integer(&ServerOptions::workers, 0, 1024)},
-        {"--max-queued", "RADALIGN_MAX_QUEUED", "N",
-         "requests waiting for a worker; beyond: RESOURCE_EXHAUSTED (HTTP 429)",
-         [](auto& o) { return std::to_string(o.max_queued); },
-         Integer(&ServerOptions::max_queued, 1, 1'000'000)},
-        {"--max-message-bytes", "RADALIGN_MAX_MESSAGE_BYTES", "BYTES",
-         "largest gRPC request and HTTP body (HTTP 413 beyond)",
-         [](auto& o) { return std::to_string(o.max_message_bytes); },
-         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
-           const auto parsed = ParseNumber<std::uint64_t>(value);
-           constexpr std::uint64_t kMax = std::numeric_limits<int>::max();  // gRPC takes an int
-           if (!parsed || *parsed < 1024 || *parsed > kMax) {
-             return "'" + value + "' is not a byte count in [1024, " + std::to_string(kMax) + "]";
-           }
-           o->max_message_bytes = *parsed;
-           return std::nullopt;
-         }},
-        {"--drain-timeout-s", "RADALIGN_DRAIN_TIMEOUT_S", "SECONDS",
-         "on SIGTERM/SIGINT, wait this long for requests in flight, then cancel them",
-         [](auto& o) { return Number(o.drain_timeout_s); },
-         Seconds(&ServerOptions::drain_timeout_s)},
-        {"--header-timeout-s", "RADALIGN_HEADER_TIMEOUT_S", "SECONDS",
-         "HTTP: time to receive a request header; also the keep-alive idle time",
-         [](auto& o) { return Number(o.header_timeout_s); },
-         Seconds(&ServerOptions::header_timeout_s)},
-        {"--read-timeout-s", "RADALIGN_READ_TIMEOUT_S", "SECONDS",
-         "HTTP: time to receive a request body, and to write a response",
-         [](auto& o) { return Number(o.read_timeout_s); }, Seconds(&ServerOptions::read_timeout_s)},
-        {"--http-threads", "RADALIGN_HTTP_THREADS", "N", "HTTP I/O threads (they never compute)",
-         [](auto& o) { return std::to_string(o.http_threads); },
-         Integer(&ServerOptions::http_threads, 1, 256)},
-        {"--simulate-threads", "RADALIGN_SIMULATE_THREADS", "N",
-         "threads of one Simulate's Monte Carlo; 0: one per core",
-         [](auto& o) { return std::to_string(o.simulate_threads); },
-         Integer(&ServerOptions::simulate_threads, 0, 1024)},
-        {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
-         "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
-         [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
-         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
-           if (value != "batch" && value != "normal")
-             return "'" + value + "' is not batch or normal";
-           o->batch_scheduling = value == "batch";
-           return std::nullopt;
-         }},
-        {"--log-requests", "RADALIGN_LOG_REQUESTS", "true|false",
-         "one logfmt line per request on stderr",
-         [](auto& o) { return std::string(o.log_requests ? "true" : "false"); },
-         [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
-           if (value == "true" || value == "1") {
-             o->log_requests = true;
-           } else if (value == "false" || value == "0") {
-             o->log_requests = false;
-           } else {
-             return "'" + value + "' is not true or false";
-           }
-           return std::nullopt;
-         }},
-    };
+    std::vector<Flag> all = ServiceFlags();
     for (Flag& flag : ConnectionFlags()) all.push_back(std::move(flag));
+    for (Flag& flag : SecurityFlags()) all.push_back(std::move(flag));
     return all;
   }();
   return flags;
+}
+
+// The flags that only make sense together.
+std::optional<std::string> CheckCombinations(const ServerOptions& options) {
+  if (options.tls_cert.empty() != options.tls_key.empty()) {
+    return "--tls-cert and --tls-key: give both or neither";
+  }
+  if (!options.tls_client_ca.empty() && options.tls_cert.empty()) {
+    return "--tls-client-ca: needs --tls-cert and --tls-key";
+  }
+  if (options.http_body_bytes_in_flight != 0 &&
+      options.http_body_bytes_in_flight < options.max_message_bytes) {
+    return "--http-body-bytes-in-flight: " + std::to_string(options.http_body_bytes_in_flight) +
+           " is below --max-message-bytes (" + std::to_string(options.max_message_bytes) +
+           "): the largest body could never be received";
+  }
+  return std::nullopt;
 }
 
 }  // namespace
@@ -265,13 +315,7 @@ api::Result<ParsedCommandLine> ParseCommandLine(const std::vector<std::string>& 
       return api::InvalidArgument(name + ": " + *reason);
     }
   }
-  const ServerOptions& o = parsed.options;
-  if (o.http_body_bytes_in_flight != 0 && o.http_body_bytes_in_flight < o.max_message_bytes) {
-    return api::InvalidArgument(
-        "--http-body-bytes-in-flight: " + std::to_string(o.http_body_bytes_in_flight) +
-        " is below --max-message-bytes (" + std::to_string(o.max_message_bytes) +
-        "): the largest body could never be received");
-  }
+  if (auto reason = CheckCombinations(parsed.options)) return api::InvalidArgument(*reason);
   return parsed;
 }
 
@@ -281,8 +325,9 @@ std::string Usage() {
       "usage: radalign-server [options]\n\n"
       "Serves radalign.v1.AlignmentService over gRPC and HTTP/JSON (POST /v1/alignment:fit,\n"
       "POST /v1/scenarios:simulate, GET /healthz, /readyz, /metrics). Prints 'grpc listening on\n"
-      "HOST:PORT' and 'http listening on HOST:PORT' once it serves. SIGTERM or SIGINT: not ready,\n"
-      "stop accepting, drain the requests in flight, exit 0.\n\n"
+      "HOST:PORT' and 'http listening on HOST:PORT' (then 'metrics listening on HOST:PORT' with\n"
+      "--metrics-listen) once it serves. SIGTERM or SIGINT: not ready, stop accepting, drain the\n"
+      "requests in flight, exit 0. SIGHUP: read the TLS files again for new HTTPS connections.\n\n"
       "options (each also from its environment variable; a flag wins):\n";
   for (const Flag& flag : Flags()) {
     std::string head = "  " + std::string(flag.name) + " " + std::string(flag.value_name);

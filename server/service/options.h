@@ -35,6 +35,12 @@ struct ServerOptions {
   double grpc_max_connection_age_s = 3600.0;      // gRPC: GOAWAY to any connection this old, then
   double grpc_max_connection_age_grace_s = 30.0;  // this long for its calls before closing it
   std::uint64_t grpc_memory_quota_bytes = 1ull << 30;  // gRPC's grpc::ResourceQuota
+  // Security (README "Security"); empty: off.
+  std::string tls_cert;          // PEM certificate chain: TLS on both API listeners
+  std::string tls_key;           // its PEM private key (with tls_cert)
+  std::string tls_client_ca;     // PEM CAs: clients must present a certificate they signed
+  std::string auth_tokens_file;  // bearer tokens, one a line, for Fit and Simulate
+  std::string metrics_listen;    // HOST:PORT: /metrics on its own plain-HTTP listener
 };
 
 struct ParsedCommandLine {

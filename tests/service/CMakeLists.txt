@@ -7,3 +7,5 @@ target_link_libraries(server_test PRIVATE radalign::service)
 # Hostile input without a socket: request framing (RFC 9112) and the escaping of logged strings.
 radalign_add_test(hostile_input_test hostile_input_test.cc)
 target_link_libraries(hostile_input_test PRIVATE radalign::service)
+radalign_add_test(security_test security_test.cc)
+target_link_libraries(security_test PRIVATE radalign::service)
