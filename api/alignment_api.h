@@ -32,6 +32,11 @@ struct Limits {
   // the Fit bound applies to it as well.
   std::int64_t max_samples_per_run = 2'000'000;
   std::int64_t max_report_times = 10'000;  // entries of report_times_s
+  // Caps on a request's estimated cost (cost.h, CheckRequestCost; 0: none). The service checks
+  // them before it runs a request, from its flags; api::Fit and api::Simulate do not.
+  double max_request_cpu_s = 30.0;                       // seconds of one core
+  std::int64_t max_request_working_bytes = 512LL << 20;  // memory while it runs
+  std::int64_t max_response_bytes = 64LL << 20;          // the answer, in proto3 JSON
 };
 
 // How a Simulate call runs; not part of the request.

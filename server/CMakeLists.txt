@@ -30,9 +30,11 @@ target_include_directories(radalign_rpc_status PUBLIC ${_rpc_out})
 # The service: the gRPC and HTTP adapters over the API layer, the worker pool, metrics and the
 # server's settings. A library, so that the tests link the adapters without a process.
 add_library(radalign_service
+  service/admission.cc
   service/call.cc
   service/error_mapping.cc
   service/grpc_service.cc
+  service/grpc_timeout.cc
   service/handlers.cc
   service/http_router.cc
   service/http_server.cc

@@ -89,7 +89,12 @@ int Main(int argc, char** argv) {
   radalign::service::LogEvent("info", std::string(signal_number == SIGTERM ? "SIGTERM" : "SIGINT") +
                                           ": draining for up to " +
                                           std::to_string(parsed->options.drain_timeout_s) + " s");
-  (*server)->Shutdown(std::chrono::duration<double>(parsed->options.drain_timeout_s));
+  if (!(*server)->Shutdown(std::chrono::duration<double>(parsed->options.drain_timeout_s))) {
+    // A Fit cannot be interrupted yet; its worker must not outlive the objects it uses.
+    radalign::service::LogEvent("warning",
+                                "a request was still running at the end of the drain; exiting");
+    std::_Exit(0);
+  }
   radalign::service::LogEvent("info", "stopped");
   return 0;
 }

@@ -30,7 +30,7 @@ bool InFlight::WaitIdle(Clock::time_point until) {
 
 void InFlight::CancelAll() {
   std::lock_guard lock(mutex_);
-  for (CallToken* token : calls_) token->Cancel();
+  for (CallToken* token : calls_) token->CancelForShutdown();
 }
 
 std::size_t InFlight::count() const {
@@ -40,6 +40,11 @@ std::size_t InFlight::count() const {
 
 api::Error Stopped(const CallToken& token) {
   if (token.expired()) return {api::ErrorCode::kDeadlineExceeded, "deadline exceeded"};
+  if (token.shut_down()) {
+    return {api::ErrorCode::kUnavailable,
+            "server is shutting down: the request was stopped at the end of the drain; retry on "
+            "another replica"};
+  }
   return {api::ErrorCode::kCancelled, "request cancelled"};
 }
 
@@ -52,17 +57,31 @@ api::Error ShuttingDown() {
   return {api::ErrorCode::kUnavailable, "server is shutting down; retry on another replica"};
 }
 
+namespace {
+
+// Whether a finished result still goes to the caller: not past its deadline (a gRPC client has
+// given up by then), not to one that has gone, but yes when only the drain cancelled the call.
+bool Deliverable(CallToken& token) {
+  token.CheckDeadline();
+  return !token.cancelled() || (token.shut_down() && !token.expired());
+}
+
+}  // namespace
+
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
                                         const ComputeOptions& options, CallReport* report) {
   if (token.CheckDeadline()) return Stopped(token);
+  report->cost = api::EstimateCost(request);
+  if (auto error = api::CheckRequestCost(report->cost, options.limits)) return *std::move(error);
   const auto start = Clock::now();
+  // Core's fit has no cancellation point yet (it is being reworked to check the token between
+  // blocks of samples); until then a Fit runs to its end once started.
   auto response = api::Fit(request, options.limits);
   report->compute_s = SecondsSince(start);
   if (!response.ok()) return response;
   report->samples = response->samples();
   report->evaluations = response->evaluations();
-  // The fit has no cancellation point; a caller that gave up meanwhile gets no result.
-  if (token.CheckDeadline()) return Stopped(token);
+  if (!Deliverable(token)) return Stopped(token);
   return response;
 }
 
@@ -71,6 +90,8 @@ api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& req
                                                   CallReport* report) {
   report->runs = request.monte_carlo_runs();
   if (token.CheckDeadline()) return Stopped(token);
+  report->cost = api::EstimateCost(request);
+  if (auto error = api::CheckRequestCost(report->cost, options.limits)) return *std::move(error);
   api::SimulateControl control;
   control.threads = options.simulate_threads;
   control.cancel = token.flag();
@@ -85,7 +106,7 @@ api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& req
     }
     return response;
   }
-  if (token.CheckDeadline()) return Stopped(token);
+  if (!Deliverable(token)) return Stopped(token);
   report->runs = response->monte_carlo_runs();
   return response;
 }

@@ -14,6 +14,7 @@
 #include <unordered_set>
 
 #include "api/alignment_api.h"
+#include "api/cost.h"
 #include "api/error.h"
 #include "radalign/v1/alignment.pb.h"
 
@@ -28,7 +29,13 @@ class CallToken {
   explicit CallToken(Clock::time_point deadline = Clock::time_point::max()) : deadline_(deadline) {}
 
   void Cancel() { cancelled_.store(true); }
+  // The server gives up on the call at the end of its drain: it answers UNAVAILABLE.
+  void CancelForShutdown() {
+    shut_down_.store(true);
+    Cancel();
+  }
   bool cancelled() const { return cancelled_.load(); }
+  bool shut_down() const { return shut_down_.load(); }
   bool expired() const { return Clock::now() >= deadline_; }
   // Cancels once the deadline has passed; true when the call should stop.
   bool CheckDeadline() {
@@ -40,6 +47,7 @@ class CallToken {
 
  private:
   std::atomic<bool> cancelled_{false};
+  std::atomic<bool> shut_down_{false};
   const Clock::time_point deadline_;
 };
 
@@ -54,7 +62,7 @@ class InFlight {
   std::shared_ptr<CallToken> Begin(Clock::time_point deadline = Clock::time_point::max());
   // True when none is left by `until`.
   bool WaitIdle(Clock::time_point until);
-  void CancelAll();
+  void CancelAll();  // CancelForShutdown on every call
   std::size_t count() const;
 
  private:
@@ -76,6 +84,7 @@ struct CallReport {
   std::int64_t runs = 0;         // Simulate: Monte Carlo runs asked for
   std::size_t request_bytes = 0;
   std::size_t response_bytes = 0;
+  api::RequestCost cost;  // the estimate the caps were checked against
 };
 
 struct ComputeOptions {
@@ -84,16 +93,21 @@ struct ComputeOptions {
 };
 
 // The error for a call stopped by its token: DEADLINE_EXCEEDED once the deadline has passed,
-// CANCELLED otherwise.
+// UNAVAILABLE when the drain gave up on it, CANCELLED otherwise.
 api::Error Stopped(const CallToken& token);
 
 // RESOURCE_EXHAUSTED: the worker pool's queue is full (429 over HTTP).
 api::Error ServerBusy(int workers, std::size_t queued);
+// How long a caller refused by a full queue is asked to wait (Retry-After,
+// grpc-retry-pushback-ms).
+inline constexpr int kQueueFullRetryAfterMs = 1000;
 // UNAVAILABLE: the server takes no new calls (starting up or draining; 503 over HTTP).
 api::Error ShuttingDown();
 
-// api::Fit / api::Simulate under the token: refused if it is already set, stopped (Simulate) when
-// it is set meanwhile, and DEADLINE_EXCEEDED if the deadline passed before the work finished.
+// api::Fit / api::Simulate under the token: refused if it is already set or the request's
+// estimated cost is over options.limits' caps, stopped (Simulate) when it is set meanwhile, and
+// DEADLINE_EXCEEDED if the deadline passed before the work finished. A result finished while the
+// drain cancelled the call is still delivered.
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
                                         const ComputeOptions& options, CallReport* report);
 api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& request,

@@ -1,9 +1,11 @@
-// What both adapters share: the worker pool, the calls in flight, the metrics, the request log and
-// the compute options. Owned by the Server, which outlives both adapters.
+// What both adapters share: the worker pool, the admission budget, the calls in flight, the
+// metrics, the request log and the compute options. Owned by the Server, which outlives both
+// adapters.
 #pragma once
 
 #include <atomic>
 
+#include "service/admission.h"
 #include "service/call.h"
 #include "service/metrics.h"
 #include "service/request_log.h"
@@ -13,6 +15,7 @@ namespace radalign::service {
 
 struct ServiceContext {
   WorkerPool& pool;
+  Admission& admission;
   InFlight& in_flight;
   Metrics& metrics;
   const RequestLog& log;

@@ -12,6 +12,9 @@
 namespace radalign::service {
 namespace {
 
+// gRPC's retry pushback (gRFC A6): how long the client should wait before it retries.
+constexpr std::string_view kRetryPushbackHeader = "grpc-retry-pushback-ms";
+
 using Handler = api::Result<grpc::ByteBuffer> (*)(const grpc::ByteBuffer&, CallToken&,
                                                   const ComputeOptions&, CallReport*);
 
@@ -26,10 +29,16 @@ class Reactor final : public grpc::ServerUnaryReactor {
  public:
   explicit Reactor(std::shared_ptr<CallToken> token) : token_(std::move(token)) {}
   void OnCancel() override { token_->Cancel(); }
-  void OnDone() override { delete this; }
+  void OnDone() override {
+    HandBackMemoryAfter(report_);  // the answer has been sent
+    delete this;
+  }
+  // Before Finish: what the call did, for OnDone.
+  void Keep(const CallReport& report) { report_ = report; }
 
  private:
   std::shared_ptr<CallToken> token_;  // in flight until gRPC is done with the call
+  CallReport report_;
 };
 
 struct Call {
@@ -61,6 +70,7 @@ void Finish(const Call& call, const grpc::Status& status, const CallReport& repo
     if (!status.ok()) line.Add("error", status.error_message());
     call.context->log.Write(line);
   }
+  call.reactor->Keep(report);
   call.reactor->Finish(status);
 }
 
@@ -74,18 +84,33 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
   context.metrics.GrpcStarted(method);
   context.metrics.in_flight(Transport::kGrpc).Increment();
 
+  const auto refuse = [&](const api::Error& error, int retry_after_ms) {
+    if (retry_after_ms > 0) {
+      server_context->AddTrailingMetadata(std::string(kRetryPushbackHeader),
+                                          std::to_string(retry_after_ms));
+    }
+    Finish(call, ToGrpcStatus(error), CallReport{});
+  };
+  const bool study = method == ApiMethod::kSimulate;
+  AdmissionDecision admitted =
+      Admit(context.admission, context.compute.limits, AdmissionCost(method, *request), study);
+  if (admitted.error) {
+    refuse(*admitted.error, admitted.retry_after_ms);
+    return reactor;
+  }
   // The request and response buffers stay valid until Finish.
-  const bool queued = context.pool.TrySubmit([call, token, request, response, handler] {
-    CallReport report;
-    auto result = handler(*request, *token, call.context->compute, &report);
-    call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
-    if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
-    response->Swap(&result.value());
-    Finish(call, grpc::Status::OK, report);
-  });
+  const bool queued = context.pool.TrySubmit(
+      [call, token, request, response, handler, ticket = std::move(admitted.ticket)] {
+        CallReport report;
+        auto result = handler(*request, *token, call.context->compute, &report);
+        call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
+        if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
+        response->Swap(&result.value());
+        Finish(call, grpc::Status::OK, report);
+      },
+      study ? Lane::kStudy : Lane::kFit, token->flag());
   if (!queued) {
-    Finish(call, ToGrpcStatus(ServerBusy(context.pool.threads(), context.pool.max_queued())),
-           CallReport{});
+    refuse(ServerBusy(context.pool.threads(), context.pool.max_queued()), kQueueFullRetryAfterMs);
   }
   return reactor;
 }

@@ -2,6 +2,7 @@
 
 #include <grpcpp/impl/codegen/proto_utils.h>
 #include <grpcpp/support/proto_buffer_reader.h>
+#include <malloc.h>
 
 #include <utility>
 
@@ -41,6 +42,33 @@ api::Result<grpc::ByteBuffer> EncodeBinary(const google::protobuf::Message& mess
 // larger one's message is freed after the call, so a thread keeps at most about this much.
 constexpr std::size_t kReusedRequestMax_bytes = std::size_t{16} << 20;
 
+// After a request estimated to hold more than this, the freed memory is handed back to the
+// kernel (malloc_trim): main() has glibc keep up to 256 MiB of free heap, which spares ordinary
+// requests the page faults of their buffers, but after one large study it would stay resident.
+constexpr std::int64_t kTrimAfter_bytes = std::int64_t{64} << 20;
+
+struct TrimIfLarge {
+  const CallReport& report;
+  ~TrimIfLarge() { HandBackMemoryAfter(report); }
+};
+
+// Bytes of one sample (seven doubles) in a FitRequest: packed binary, and proto3 JSON as clients
+// usually print it (about 12 digits a number).
+constexpr double kBinaryBytesPerSample = 7 * 8;
+constexpr double kJsonBytesPerSample = 7 * 15;
+
+// An invalid request costs nothing here: the worker refuses it, naming the field (a limit of
+// api::Limits before the cost caps).
+api::RequestCost SimulateCost(const v1::SimulateRequest& request) {
+  if (api::ValidateSimulateRequest(request)) return {};
+  return api::EstimateCost(request);
+}
+
+api::RequestCost FitCostFromBytes(std::size_t bytes, double bytes_per_sample) {
+  return api::EstimateFitCost(static_cast<double>(bytes) / bytes_per_sample, v1::FitOptions(),
+                              false);
+}
+
 // The thread's message of this type; every decode clears it first, so nothing of one request
 // reaches the next but the capacity.
 template <class Request>
@@ -57,6 +85,7 @@ api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, En
   // for a large JSON body is most of its cost.
   if (token.CheckDeadline()) return Stopped(token);
   auto start = Clock::now();
+  const TrimIfLarge trim{*report};  // after the message below is released
   Request& request = ThreadRequest<Request>();
   struct Release {
     Request& request;
@@ -91,6 +120,29 @@ api::Result<std::string> EncodeJson(const google::protobuf::Message& message) {
 }
 
 }  // namespace
+
+api::RequestCost AdmissionCost(ApiMethod method, const grpc::ByteBuffer& request) {
+  const std::size_t bytes = request.Length();
+  if (method == ApiMethod::kFit) return FitCostFromBytes(bytes, kBinaryBytesPerSample);
+  v1::SimulateRequest simulate;
+  if (bytes > kDecodedForAdmissionMax_bytes || DecodeBinary(request, &simulate)) return {};
+  return SimulateCost(simulate);
+}
+
+api::RequestCost AdmissionCost(ApiMethod method, const std::string& json) {
+  if (method == ApiMethod::kFit) return FitCostFromBytes(json.size(), kJsonBytesPerSample);
+  if (json.size() > kDecodedForAdmissionMax_bytes) return {};
+  auto simulate = api::ParseJsonAs<v1::SimulateRequest>(json);
+  if (!simulate.ok()) return {};
+  return SimulateCost(*simulate);
+}
+
+void HandBackMemoryAfter(const CallReport& report) {
+  if (report.cost.working_bytes > kTrimAfter_bytes ||
+      static_cast<std::int64_t>(report.response_bytes) > kTrimAfter_bytes) {
+    malloc_trim(0);
+  }
+}
 
 api::Result<grpc::ByteBuffer> GrpcFit(const grpc::ByteBuffer& request, CallToken& token,
                                       const ComputeOptions& options, CallReport* report) {

@@ -9,11 +9,24 @@
 #include <string>
 #include <string_view>
 
+#include "api/cost.h"
 #include "api/error.h"
 #include "service/call.h"
 #include "service/routes.h"
 
 namespace radalign::service {
+
+// A request's cost from its bytes, for admission before a worker decodes it: a SimulateRequest of
+// up to kDecodedForAdmissionMax_bytes (a study's request is small) is decoded here, and a
+// FitRequest is sized from its bytes. Zero when they do not decode: the worker names the error.
+inline constexpr std::size_t kDecodedForAdmissionMax_bytes = 1 << 20;
+api::RequestCost AdmissionCost(ApiMethod method, const grpc::ByteBuffer& request);
+api::RequestCost AdmissionCost(ApiMethod method, const std::string& json);
+
+// After a large request (its estimated working set or its answer over 64 MiB), hands the freed
+// memory back to the kernel: the worker calls it when the call is done, the transport again once
+// it has sent the answer. main() has glibc keep freed memory for the speed of ordinary requests.
+void HandBackMemoryAfter(const CallReport& report);
 
 api::Result<grpc::ByteBuffer> GrpcFit(const grpc::ByteBuffer& request, CallToken& token,
                                       const ComputeOptions& options, CallReport* report);

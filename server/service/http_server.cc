@@ -19,6 +19,7 @@
 
 #include "api/json/json.h"
 #include "service/error_mapping.h"
+#include "service/grpc_timeout.h"
 #include "service/handlers.h"
 #include "service/http_router.h"
 
@@ -244,13 +245,33 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   }
 
   void Compute() {
-    token_ = context().in_flight.Begin();
-    auto token = token_;
+    auto deadline = Clock::time_point::max();
+    const auto timeout =
+        parser_->get()[beast::string_view(kGrpcTimeoutHeader.data(), kGrpcTimeoutHeader.size())];
+    if (!timeout.empty()) {
+      const auto parsed = ParseGrpcTimeout(View(timeout));
+      if (!parsed) {
+        return RespondError(api::InvalidArgument(
+            std::string(kGrpcTimeoutHeader) + ": '" + std::string(View(timeout)).substr(0, 32) +
+            "' is not a gRPC timeout (1 to 8 digits and a unit H, M, S, m, u or n)"));
+      }
+      deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(*parsed);
+    }
     auto body = std::make_shared<std::string>(std::move(parser_->get().body()));
     const ApiMethod method = *RouteApiMethod(exchange_.route);
+    const bool study = method == ApiMethod::kSimulate;
+    AdmissionDecision admitted =
+        Admit(context().admission, context().compute.limits, AdmissionCost(method, *body), study);
+    if (admitted.error) {
+      retry_after_ms_ = admitted.retry_after_ms;
+      return RespondError(*admitted.error);
+    }
+    token_ = context().in_flight.Begin(deadline);
+    auto token = token_;
     context().metrics.in_flight(Transport::kHttp).Increment();
     stream_.expires_never();
-    const bool queued = context().pool.TrySubmit([self = shared_from_this(), token, body, method] {
+    const auto task = [self = shared_from_this(), token, body, method,
+                       ticket = std::move(admitted.ticket)] {
       CallReport report;
       auto result = JsonCall(method, *body, *token, self->context().compute, &report);
       self->context().metrics.Record(Transport::kHttp, method, report, result.ok());
@@ -264,10 +285,11 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
         if (!done->ok()) return self->RespondError(done->error());
         self->Respond(200, kJson, std::move(done->value()));
       });
-    });
-    if (!queued) {
+    };
+    if (!context().pool.TrySubmit(task, study ? Lane::kStudy : Lane::kFit, token->flag())) {
       token_.reset();
       context().metrics.in_flight(Transport::kHttp).Decrement();
+      retry_after_ms_ = kQueueFullRetryAfterMs;
       return RespondError(ServerBusy(context().pool.threads(), context().pool.max_queued()));
     }
     WatchForHangUp();
@@ -337,6 +359,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
                   beast::string_view(content_type.data(), content_type.size()));
     if (!allow_.empty()) response_.set(http::field::allow, allow_);
     allow_.clear();
+    if (retry_after_ms_ > 0) {
+      response_.set(http::field::retry_after, std::to_string((retry_after_ms_ + 999) / 1000));
+    }
+    retry_after_ms_ = 0;
     const bool keep_alive = keep_alive_ && !server_->draining_.load();
     response_.keep_alive(keep_alive);
     if (exchange_.method == HttpMethod::kHead) {
@@ -354,6 +380,10 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   void OnWrite(bool close, beast::error_code ec, std::size_t /*bytes*/) {
     Log();
     token_.reset();
+    if (exchange_.computed) {
+      response_ = {};  // the answer's bytes, before the memory is handed back
+      HandBackMemoryAfter(exchange_.report);
+    }
     if (!ec && linger_) return Linger();
     if (ec || close) return Close();
     ReadHeader();
@@ -423,6 +453,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
   http::response<http::string_body> response_;
   Exchange exchange_;
   std::string allow_;
+  int retry_after_ms_ = 0;  // > 0: the next answer carries Retry-After (whole seconds)
   bool keep_alive_ = true;
   bool linger_ = false;       // the request's body is (partly) unread
   bool watching_ = false;     // WatchForHangUp's wait is pending

@@ -5,6 +5,7 @@
 #include <cstdio>
 #include <limits>
 #include <string_view>
+#include <utility>
 
 namespace radalign::service {
 namespace {
@@ -51,6 +52,29 @@ Setter Seconds(double ServerOptions::*field) {
   };
 }
 
+Setter NonNegativeSeconds(double ServerOptions::*field) {
+  return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
+    const auto parsed = ParseNumber<double>(value);
+    if (!parsed || !std::isfinite(*parsed) || *parsed < 0 || *parsed > 1e6) {
+      return "'" + value + "' is not a number of seconds in [0, 1e6]";
+    }
+    options->*field = *parsed;
+    return std::nullopt;
+  };
+}
+
+Setter ByteCount(std::uint64_t ServerOptions::*field) {
+  return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
+    const auto parsed = ParseNumber<std::uint64_t>(value);
+    constexpr std::uint64_t kMax = std::uint64_t{1} << 50;
+    if (!parsed || *parsed > kMax) {
+      return "'" + value + "' is not a byte count in [0, " + std::to_string(kMax) + "]";
+    }
+    options->*field = *parsed;
+    return std::nullopt;
+  };
+}
+
 Setter Address(std::string ServerOptions::*field) {
   return [=](const std::string& value, ServerOptions* options) -> std::optional<std::string> {
     auto split = SplitHostPort(value, "address");
@@ -66,7 +90,37 @@ std::string Number(double value) {
   return buffer;
 }
 
-const std::vector<Flag>& Flags() {
+// The caps and budgets of README "Overload".
+std::vector<Flag> OverloadFlags() {
+  return {
+      {"--max-request-cpu-s", "RADALIGN_MAX_REQUEST_CPU_S", "SECONDS",
+       "refuse a request estimated to take more CPU (RESOURCE_EXHAUSTED, 429); 0: no cap",
+       [](auto& o) { return Number(o.max_request_cpu_s); },
+       NonNegativeSeconds(&ServerOptions::max_request_cpu_s)},
+      {"--max-request-memory-bytes", "RADALIGN_MAX_REQUEST_MEMORY_BYTES", "BYTES",
+       "refuse a request estimated to hold more memory while it runs; 0: no cap",
+       [](auto& o) { return std::to_string(o.max_request_memory_bytes); },
+       ByteCount(&ServerOptions::max_request_memory_bytes)},
+      {"--max-response-bytes", "RADALIGN_MAX_RESPONSE_BYTES", "BYTES",
+       "refuse a request whose answer is estimated larger (in JSON); 0: no cap",
+       [](auto& o) { return std::to_string(o.max_response_bytes); },
+       ByteCount(&ServerOptions::max_response_bytes)},
+      {"--budget-cpu-s", "RADALIGN_BUDGET_CPU_S", "SECONDS",
+       "estimated CPU seconds admitted at once; beyond: 429 with Retry-After; 0: no budget",
+       [](auto& o) { return Number(o.budget_cpu_s); },
+       NonNegativeSeconds(&ServerOptions::budget_cpu_s)},
+      {"--budget-memory-bytes", "RADALIGN_BUDGET_MEMORY_BYTES", "BYTES",
+       "estimated working memory admitted at once; 0: no budget",
+       [](auto& o) { return std::to_string(o.budget_memory_bytes); },
+       ByteCount(&ServerOptions::budget_memory_bytes)},
+      {"--fit-workers", "RADALIGN_FIT_WORKERS", "N",
+       "workers (and share of the budgets) kept for Fit; -1: a quarter, at least one of two",
+       [](auto& o) { return std::to_string(o.fit_workers); },
+       Integer(&ServerOptions::fit_workers, -1, 1024)},
+  };
+}
+
+const std::vector<Flag>& ServiceFlags() {
   static const std::vector<Flag> flags = {
       {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "HOST:PORT",
        "gRPC address; port 0 picks a free port", [](auto& o) { return o.grpc_listen; },
@@ -111,8 +165,9 @@ const std::vector<Flag>& Flags() {
        "threads of one Simulate's Monte Carlo; 0: one per core",
        [](auto& o) { return std::to_string(o.simulate_threads); },
        Integer(&ServerOptions::simulate_threads, 0, 1024)},
-      {"--scheduling", "RADALIGN_SCHEDULING", "batch|normal",
-       "Linux policy of the threads: batch (SCHED_BATCH) does not preempt others on a wakeup",
+      {"--scheduling", "RADALIGN_SCHEDULING", "normal|batch",
+       "Linux policy of the threads: normal (SCHED_OTHER) or batch (SCHED_BATCH, no wake-up "
+       "preemption)",
        [](auto& o) { return std::string(o.batch_scheduling ? "batch" : "normal"); },
        [](const std::string& value, ServerOptions* o) -> std::optional<std::string> {
          if (value != "batch" && value != "normal") return "'" + value + "' is not batch or normal";
@@ -133,6 +188,15 @@ const std::vector<Flag>& Flags() {
          return std::nullopt;
        }},
   };
+  return flags;
+}
+
+const std::vector<Flag>& Flags() {
+  static const std::vector<Flag> flags = [] {
+    std::vector<Flag> all = ServiceFlags();
+    for (Flag& flag : OverloadFlags()) all.push_back(std::move(flag));
+    return all;
+  }();
   return flags;
 }
 

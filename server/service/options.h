@@ -25,7 +25,15 @@ struct ServerOptions {
   int simulate_threads = 1;                    // threads of one Simulate's Monte Carlo
   bool log_requests = true;                    // one logfmt line per request on stderr
   // The threads' Linux scheduling policy: SCHED_BATCH (true) or SCHED_OTHER. README "Operations".
-  bool batch_scheduling = true;
+  bool batch_scheduling = false;
+  // Caps on one request's estimated cost (api::Limits; README "Overload"); 0: none.
+  double max_request_cpu_s = 30.0;
+  std::uint64_t max_request_memory_bytes = std::uint64_t{512} << 20;
+  std::uint64_t max_response_bytes = std::uint64_t{64} << 20;
+  // The estimated cost admitted at once (service/admission.h); 0: none.
+  double budget_cpu_s = 120.0;
+  std::uint64_t budget_memory_bytes = std::uint64_t{768} << 20;
+  int fit_workers = -1;  // workers kept for Fit; -1: a quarter, at least one of two or more
 };
 
 struct ParsedCommandLine {

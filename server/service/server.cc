@@ -4,6 +4,7 @@
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 
+#include <algorithm>
 #include <thread>
 
 #include "service/grpc_service.h"
@@ -12,17 +13,35 @@
 namespace radalign::service {
 namespace {
 
-// After the drain time, how long the cancelled requests get to answer.
-constexpr std::chrono::seconds kCancelGrace{5};
+// At the end of the drain, how long the cancelled requests get to answer: this much, or a quarter
+// of the drain time if that is shorter, before the drain ends.
+constexpr std::chrono::seconds kCancelGrace{2};
+
+int Workers(int workers) {
+  return workers > 0 ? workers : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+AdmissionBudget Budget(const ServerOptions& options, const WorkerPool& pool) {
+  return {.cpu_s = options.budget_cpu_s,
+          .memory_bytes = static_cast<std::int64_t>(options.budget_memory_bytes),
+          .study_share = static_cast<double>(pool.study_threads()) / pool.threads(),
+          .workers = pool.threads()};
+}
 
 }  // namespace
 
 Server::Server(const ServerOptions& options)
     : options_(options),
       log_(options.log_requests),
-      pool_(options.workers, static_cast<std::size_t>(options.max_queued)),
-      context_{pool_, in_flight_, metrics_, log_, compute_, ready_} {
+      pool_(Workers(options.workers), static_cast<std::size_t>(options.max_queued),
+            options.fit_workers),
+      admission_(Budget(options, pool_)),
+      context_{pool_, admission_, in_flight_, metrics_, log_, compute_, ready_} {
   compute_.simulate_threads = options.simulate_threads;
+  compute_.limits.max_request_cpu_s = options.max_request_cpu_s;
+  compute_.limits.max_request_working_bytes =
+      static_cast<std::int64_t>(options.max_request_memory_bytes);
+  compute_.limits.max_response_bytes = static_cast<std::int64_t>(options.max_response_bytes);
 }
 
 api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options) {
@@ -77,16 +96,19 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
 
 Server::~Server() { Shutdown(std::chrono::seconds(0)); }
 
-void Server::Shutdown(std::chrono::duration<double> drain) {
-  if (shut_down_) return;
+bool Server::Shutdown(std::chrono::duration<double> drain) {
+  if (shut_down_) return true;
   shut_down_ = true;
   ready_.store(false);
-  const auto until = Clock::now() + std::chrono::duration_cast<Clock::duration>(drain);
+  const auto drain_steady = std::chrono::duration_cast<Clock::duration>(drain);
+  const auto until = Clock::now() + drain_steady;
+  const auto cancel_at = until - std::min<Clock::duration>(kCancelGrace, drain_steady / 4);
 
   std::thread grpc_stop;
   if (grpc_server_ != nullptr) {
     grpc_server_->GetHealthCheckService()->SetServingStatus(false);
-    // Refuses new calls at once, waits for those in flight until the deadline, then cancels them.
+    // Refuses new calls at once, waits for those in flight until the deadline, then cancels them;
+    // ours are cancelled before (at cancel_at), so that they answer UNAVAILABLE themselves.
     const auto grpc_deadline =
         std::chrono::system_clock::now() +
         std::chrono::duration_cast<std::chrono::system_clock::duration>(drain);
@@ -94,17 +116,19 @@ void Server::Shutdown(std::chrono::duration<double> drain) {
   }
   if (http_ != nullptr) http_->BeginDrain();
 
-  if (!in_flight_.WaitIdle(until)) {
+  if (!in_flight_.WaitIdle(cancel_at)) {
     in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
-    // Bounded, so that a client slow to read its answer cannot hold the exit; what still runs on
-    // the pool is joined below, and stopping the HTTP server closes its connections.
-    in_flight_.WaitIdle(Clock::now() + kCancelGrace);
+    // Bounded, so that a client slow to read its answer cannot hold the exit; stopping the HTTP
+    // server closes its connections.
+    in_flight_.WaitIdle(until);
   }
   if (grpc_stop.joinable()) grpc_stop.join();
-  pool_.Shutdown();
+  const bool clean = pool_.Shutdown(until);
   if (http_ != nullptr) http_->Stop();
+  if (!clean) return false;  // a worker may still touch the adapters: leave them to the exit
   http_.reset();
   grpc_server_.reset();
+  return true;
 }
 
 }  // namespace radalign::service

@@ -34,9 +34,12 @@ class Server {
   const std::string& http_address() const { return http_address_; }
 
   // Health NOT_SERVING and /readyz 503; gRPC refuses new calls, HTTP refuses new Fit and Simulate
-  // requests (503) but still answers probes and scrapes; wait up to `drain` for the requests in
-  // flight, cancel what remains, close both listeners. Idempotent.
-  void Shutdown(std::chrono::duration<double> drain);
+  // requests (503) but still answers probes and scrapes; wait for the requests in flight, cancel
+  // what remains shortly before `drain` ends (they answer UNAVAILABLE; a finished result is still
+  // delivered), close both listeners, all within `drain`. False when a request that cannot be
+  // interrupted (a Fit) still ran at the end: its worker is left to the process's exit, which
+  // must then follow at once (std::_Exit). Idempotent.
+  bool Shutdown(std::chrono::duration<double> drain);
 
  private:
   explicit Server(const ServerOptions& options);
@@ -48,6 +51,7 @@ class Server {
   InFlight in_flight_;
   std::atomic<bool> ready_{false};
   WorkerPool pool_;
+  Admission admission_;  // its budget follows the pool's threads
   ServiceContext context_;
   std::unique_ptr<AlignmentService> service_;
   std::unique_ptr<grpc::Server> grpc_server_;

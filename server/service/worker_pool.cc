@@ -1,40 +1,59 @@
 #include "service/worker_pool.h"
 
+#include <algorithm>
 #include <utility>
 
 namespace radalign::service {
 
-WorkerPool::WorkerPool(int threads, std::size_t max_queued) : max_queued_(max_queued) {
+WorkerPool::WorkerPool(int threads, std::size_t max_queued, int fit_reserved)
+    : max_queued_(max_queued) {
   if (threads <= 0) threads = static_cast<int>(std::thread::hardware_concurrency());
   if (threads <= 0) threads = 1;
+  if (fit_reserved < 0) fit_reserved = threads >= 2 ? std::max(1, threads / 4) : 0;
+  threads_count_ = threads;
+  fit_reserved_ = std::min(fit_reserved, threads - 1);
   threads_.reserve(static_cast<std::size_t>(threads));
   for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { Loop(); });
 }
 
 WorkerPool::~WorkerPool() { Shutdown(); }
 
-bool WorkerPool::TrySubmit(std::function<void()> task) {
+bool WorkerPool::TrySubmit(std::function<void()> task, Lane lane,
+                           const std::atomic<bool>* cancelled) {
   {
     std::lock_guard lock(mutex_);
-    if (stopping_ || queue_.size() >= max_queued_) return false;
-    queue_.push_back(std::move(task));
+    if (stopping_) return false;
+    const auto waiting =
+        std::count_if(queue_.begin(), queue_.end(), [](const Task& t) { return !t.gone(); });
+    if (static_cast<std::size_t>(waiting) >= max_queued_) return false;
+    queue_.push_back({std::move(task), lane, cancelled});
   }
-  wake_.notify_one();
+  wake_.notify_all();
   return true;
 }
 
-void WorkerPool::Shutdown() {
+void WorkerPool::Shutdown() { Shutdown(std::chrono::steady_clock::time_point::max()); }
+
+bool WorkerPool::Shutdown(std::chrono::steady_clock::time_point until) {
   {
-    std::lock_guard lock(mutex_);
-    if (stopping_ && threads_.empty()) return;
+    std::unique_lock lock(mutex_);
+    if (stopping_ && threads_.empty()) return true;
     stopping_ = true;
+    wake_.notify_all();
+    const bool idle =
+        idle_.wait_until(lock, until, [this] { return queue_.empty() && running_ == 0; });
+    if (!idle) {
+      for (auto& thread : threads_) thread.detach();
+      threads_.clear();
+      return false;
+    }
   }
-  wake_.notify_all();
   for (auto& thread : threads_) {
     if (thread.joinable()) thread.join();
   }
   std::lock_guard lock(mutex_);
   threads_.clear();
+  return true;
 }
 
 std::size_t WorkerPool::queued() const {
@@ -42,17 +61,37 @@ std::size_t WorkerPool::queued() const {
   return queue_.size();
 }
 
+std::deque<WorkerPool::Task>::iterator WorkerPool::Next() {
+  const auto gone =
+      std::find_if(queue_.begin(), queue_.end(), [](const Task& t) { return t.gone(); });
+  if (gone != queue_.end()) return gone;
+  const bool study_free = running_studies_ < study_threads();
+  return std::find_if(queue_.begin(), queue_.end(),
+                      [&](const Task& t) { return t.lane == Lane::kFit || study_free; });
+}
+
 void WorkerPool::Loop() {
+  std::unique_lock lock(mutex_);
   for (;;) {
-    std::function<void()> task;
-    {
-      std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !queue_.empty(); });
-      if (queue_.empty()) return;  // stopping and drained
-      task = std::move(queue_.front());
-      queue_.pop_front();
-    }
-    task();
+    auto next = queue_.end();
+    wake_.wait(lock, [&] {
+      next = Next();
+      return next != queue_.end() || (stopping_ && queue_.empty());
+    });
+    if (next == queue_.end()) return;  // stopping and drained
+    Task task = std::move(*next);
+    queue_.erase(next);
+    const bool study = task.lane == Lane::kStudy;
+    ++running_;
+    if (study) ++running_studies_;
+    lock.unlock();
+    task.run();
+    task.run = nullptr;  // what the task holds goes before the pool counts it done
+    lock.lock();
+    --running_;
+    if (study) --running_studies_;
+    wake_.notify_all();  // a study lane may be free again
+    if (queue_.empty() && running_ == 0) idle_.notify_all();
   }
 }
 

@@ -14,3 +14,7 @@ protobuf_generate(TARGET radalign_json_test_types LANGUAGE cpp
 radalign_add_test(fast_json_test fast_json_test.cc)
 target_link_libraries(fast_json_test PRIVATE radalign::api radalign::json_test_types
                                              simdjson::simdjson)
+
+# api::EstimateCost and the request-level cost caps (api/cost.h).
+radalign_add_test(cost_test cost_test.cc)
+target_link_libraries(cost_test PRIVATE radalign::api)

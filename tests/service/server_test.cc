@@ -30,8 +30,7 @@ using tcp = boost::asio::ip::tcp;
 
 using testing::VectorRequest;
 
-std::unique_ptr<Server> StartServer() {
-  ServerOptions options;
+std::unique_ptr<Server> StartServer(ServerOptions options = {}) {
   options.grpc_listen = "127.0.0.1:0";
   options.http_listen = "127.0.0.1:0";
   options.workers = 2;
@@ -125,7 +124,9 @@ TEST(Server, OneRealCallOverEachTransportGivesTheApiLayersAnswer) {
 }
 
 TEST(Server, ShutdownCancelsAMonteCarloThatOutlivesTheDrain) {
-  auto server = StartServer();
+  ServerOptions uncapped;
+  uncapped.max_request_cpu_s = 0;  // so that the study is admitted
+  auto server = StartServer(uncapped);
   ASSERT_NE(server, nullptr);
   auto channel = grpc::CreateChannel(server->grpc_address(), grpc::InsecureChannelCredentials());
   auto stub = v1::AlignmentService::NewStub(channel);
@@ -151,7 +152,7 @@ TEST(Server, ShutdownCancelsAMonteCarloThatOutlivesTheDrain) {
   const double shutdown_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   const grpc::Status status = call.get();
-  EXPECT_FALSE(status.ok());
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE) << status.error_message();
   // Not a timing assertion: without the cancellation the shutdown would wait for minutes.
   EXPECT_LT(shutdown_s, 30.0);
 }

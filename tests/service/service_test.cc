@@ -9,6 +9,7 @@
 #include <chrono>
 #include <future>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <thread>
@@ -18,8 +19,10 @@
 #include "google/rpc/code.pb.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
+#include "service/admission.h"
 #include "service/call.h"
 #include "service/error_mapping.h"
+#include "service/grpc_timeout.h"
 #include "service/handlers.h"
 #include "service/http_router.h"
 #include "service/metrics.h"
@@ -424,6 +427,13 @@ TEST(Handlers, CancelledOrExpiredTokenStopsTheCall) {
   EXPECT_EQ(ToHttpReply(out.error()).status, 504);
 }
 
+// Without the cost caps, so that what stops these is the token.
+ComputeOptions Uncapped() {
+  ComputeOptions options;
+  options.limits.max_request_cpu_s = 0;
+  return options;
+}
+
 // 100,000 runs would take minutes; the deadline must stop the Monte Carlo after the run it is in.
 TEST(Handlers, DeadlineStopsALongMonteCarlo) {
   v1::SimulateRequest request;
@@ -431,7 +441,7 @@ TEST(Handlers, DeadlineStopsALongMonteCarlo) {
   request.set_random_targets(4);
   CallToken token(Clock::now() + std::chrono::milliseconds(100));
   CallReport report;
-  auto out = ComputeSimulate(request, token, {}, &report);
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded) << out.error().message;
   EXPECT_TRUE(token.cancelled());
@@ -447,10 +457,69 @@ TEST(Handlers, CancelFromAnotherThreadStopsAMonteCarlo) {
     token.Cancel();
   });
   CallReport report;
-  auto out = ComputeSimulate(request, token, {}, &report);
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
   canceller.join();
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kCancelled) << out.error().message;
+}
+
+TEST(Handlers, TheDrainStopsAMonteCarloWithUnavailable) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);
+  CallToken token;
+  std::thread drain([&token] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    token.CancelForShutdown();
+  });
+  CallReport report;
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
+  drain.join();
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kUnavailable) << out.error().message;
+  EXPECT_EQ(ToHttpReply(out.error()).status, 503);
+}
+
+// A Fit cannot be interrupted; when the drain gives up on it while it runs, its result is still
+// the caller's.
+TEST(Handlers, AFitFinishedAfterTheDrainCancelledItIsDelivered) {
+  v1::FitRequest request = VectorRequest("fit_noisy_raw.json");
+  request.mutable_options()->set_loss(v1::HUBER);  // Nelder-Mead walks the samples: ~1 s
+  const v1::FitRequest one = request;
+  for (int copy = 0; copy < 24; ++copy) {
+    for (const v1::Track& track : one.tracks()) *request.add_tracks() = track;
+  }
+  CallToken token;
+  std::atomic<bool> cancelled_while_running{false};
+  std::thread drain([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    token.CancelForShutdown();
+    cancelled_while_running = true;
+  });
+  CallReport report;
+  auto out = ComputeFit(request, token, Uncapped(), &report);
+  const bool ran_past_the_cancel = cancelled_while_running.load();
+  drain.join();
+  ASSERT_TRUE(ran_past_the_cancel) << "the fit took under 50 ms; make it larger";
+  ASSERT_TRUE(out.ok()) << out.error().message;
+  EXPECT_GT(out->samples(), 0u);
+  // Past its deadline it is not: a gRPC client has given up by then.
+  CallToken late(Clock::now() + std::chrono::milliseconds(20));
+  out = ComputeFit(request, late, Uncapped(), &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+TEST(Handlers, ARequestOverACostCapIsRefusedBeforeItRuns) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);  // about 430 s of a worker
+  CallToken token;
+  CallReport report;
+  auto out = ComputeSimulate(request, token, {}, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_NE(out.error().message.find("--max-request-cpu-s"), std::string::npos)
+      << out.error().message;
+  EXPECT_EQ(report.compute_s, 0.0);  // not started
 }
 
 // --- in flight, worker pool ----------------------------------------------------------------------
@@ -491,6 +560,104 @@ TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
   EXPECT_FALSE(pool.TrySubmit([] {}));  // after shutdown
 }
 
+TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
+  WorkerPool pool(2, 8, 1);  // one worker kept for fits
+  EXPECT_EQ(pool.study_threads(), 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> study_started;
+  ASSERT_TRUE(pool.TrySubmit(
+      [&] {
+        study_started.set_value();
+        released.wait();
+      },
+      Lane::kStudy));
+  study_started.get_future().wait();
+  std::atomic<bool> second_study_ran{false};
+  ASSERT_TRUE(pool.TrySubmit([&] { second_study_ran = true; }, Lane::kStudy));
+  // The second study waits for the study lane; a fit behind it runs on the reserved worker.
+  std::promise<void> fit_ran;
+  ASSERT_TRUE(pool.TrySubmit([&] { fit_ran.set_value(); }, Lane::kFit));
+  EXPECT_EQ(fit_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  EXPECT_FALSE(second_study_ran.load());
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_TRUE(second_study_ran.load());
+}
+
+TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
+  WorkerPool pool(1, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  ASSERT_TRUE(pool.TrySubmit([&] {
+    started.set_value();
+    released.wait();
+  }));
+  started.get_future().wait();
+  std::atomic<bool> gone{false};
+  std::atomic<int> ran{0};
+  ASSERT_TRUE(pool.TrySubmit([&] { ++ran; }, Lane::kFit, &gone));
+  EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }));  // full
+  gone = true;                                   // its caller hung up
+  EXPECT_TRUE(pool.TrySubmit([&] { ++ran; }));
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_EQ(ran.load(), 2);  // the gone one still runs (it answers at once), and the new one
+}
+
+TEST(WorkerPool, ShutdownGivesUpOnATaskThatOutlivesItsDeadline) {
+  auto pool = std::make_unique<WorkerPool>(1, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  ASSERT_TRUE(pool->TrySubmit([&, released] {
+    started.set_value();
+    released.wait();
+  }));
+  started.get_future().wait();
+  EXPECT_FALSE(pool->Shutdown(Clock::now() + std::chrono::milliseconds(50)));
+  release.set_value();  // the detached thread ends; the pool object must outlive it here
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  (void)pool.release();  // a detached worker may still read it: leaked on purpose
+}
+
+TEST(GrpcTimeout, ParsesGrpcsFormatAndRefusesAnythingElse) {
+  using std::chrono::nanoseconds;
+  EXPECT_EQ(ParseGrpcTimeout("300m"), nanoseconds(300'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("5S"), nanoseconds(5'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("2M"), nanoseconds(120'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("1H"), nanoseconds(3'600'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("7u"), nanoseconds(7'000));
+  EXPECT_EQ(ParseGrpcTimeout("99999999n"), nanoseconds(99'999'999));
+  for (const char* bad : {"", "S", "5", "5s", "-5S", "5.0S", "123456789S", " 5S", "5S "}) {
+    EXPECT_EQ(ParseGrpcTimeout(bad), std::nullopt) << bad;
+  }
+}
+
+TEST(Admission, ChargesTheEstimatesInFlightAndKeepsAShareForFits) {
+  Admission admission({.cpu_s = 10, .memory_bytes = 1000, .study_share = 0.5, .workers = 2});
+  Admission::Refusal refusal;
+  auto first = admission.TryAdmit({.cpu_s = 4, .working_bytes = 100}, true, &refusal);
+  ASSERT_NE(first, nullptr);
+  // A second study would pass the studies' half of the budget: refused, with a retry hint.
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 2, .working_bytes = 100}, true, &refusal), nullptr);
+  EXPECT_EQ(refusal.error.code, api::ErrorCode::kResourceExhausted);
+  EXPECT_NE(refusal.error.message.find("--budget-cpu-s"), std::string::npos)
+      << refusal.error.message;
+  EXPECT_GE(refusal.retry_after_ms, 1000);
+  // A fit still has the rest.
+  auto fit = admission.TryAdmit({.cpu_s = 5, .working_bytes = 100}, false, &refusal);
+  ASSERT_NE(fit, nullptr);
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 0.1, .working_bytes = 900}, false, &refusal), nullptr);
+  EXPECT_NE(refusal.error.message.find("--budget-memory-bytes"), std::string::npos);
+  first.reset();
+  fit.reset();
+  EXPECT_EQ(admission.cpu_s_in_flight(), 0.0);
+  // Alone, a request larger than the whole budget runs (the per-request caps bound it).
+  EXPECT_NE(admission.TryAdmit({.cpu_s = 50, .working_bytes = 5000}, true, &refusal), nullptr);
+}
+
 // --- settings ------------------------------------------------------------------------------------
 
 api::Result<ParsedCommandLine> Parse(std::vector<std::string> args,
@@ -514,15 +681,30 @@ TEST(Options, DefaultsEnvironmentAndFlags) {
                   {"RADALIGN_GRPC_LISTEN", "[::1]:0"},
                   {"RADALIGN_DRAIN_TIMEOUT_S", "2.5"},
                   {"RADALIGN_LOG_REQUESTS", "false"},
-                  {"RADALIGN_SCHEDULING", "normal"}});
+                  {"RADALIGN_SCHEDULING", "batch"},
+                  {"RADALIGN_MAX_REQUEST_CPU_S", "0"},
+                  {"RADALIGN_BUDGET_MEMORY_BYTES", "1048576"},
+                  {"RADALIGN_FIT_WORKERS", "2"}});
   ASSERT_TRUE(parsed.ok()) << parsed.error().message;
   EXPECT_EQ(parsed->options.http_listen, "127.0.0.1:0");  // the flag wins
   EXPECT_EQ(parsed->options.grpc_listen, "[::1]:0");
   EXPECT_EQ(parsed->options.workers, 3);
   EXPECT_EQ(parsed->options.drain_timeout_s, 2.5);
   EXPECT_FALSE(parsed->options.log_requests);
-  EXPECT_FALSE(parsed->options.batch_scheduling);
-  EXPECT_TRUE(Parse({})->options.batch_scheduling);
+  EXPECT_TRUE(parsed->options.batch_scheduling);
+  EXPECT_EQ(parsed->options.max_request_cpu_s, 0.0);
+  EXPECT_EQ(parsed->options.budget_memory_bytes, 1u << 20);
+  EXPECT_EQ(parsed->options.fit_workers, 2);
+  // A request/response server runs with the node's ordinary policy unless told otherwise.
+  EXPECT_FALSE(Parse({})->options.batch_scheduling);
+  // The request caps and budgets an operator would keep (README "Overload").
+  const ServerOptions defaults = Parse({})->options;
+  EXPECT_EQ(defaults.max_request_cpu_s, 30.0);
+  EXPECT_EQ(defaults.max_request_memory_bytes, 512u << 20);
+  EXPECT_EQ(defaults.max_response_bytes, 64u << 20);
+  EXPECT_EQ(defaults.budget_cpu_s, 120.0);
+  EXPECT_EQ(defaults.budget_memory_bytes, 768u << 20);
+  EXPECT_EQ(defaults.fit_workers, -1);
 
   EXPECT_EQ(Parse({"--help"})->action, ParsedCommandLine::Action::kHelp);
 }
@@ -537,6 +719,10 @@ TEST(Options, BadValuesNameTheFlagOrVariable) {
       {{"--drain-timeout-s", "nan"}, "--drain-timeout-s: "},
       {{"--log-requests", "yes"}, "--log-requests: "},
       {{"--scheduling", "fifo"}, "--scheduling: 'fifo' is not batch or normal"},
+      {{"--max-request-cpu-s", "-1"}, "--max-request-cpu-s: "},
+      {{"--max-response-bytes", "1k"}, "--max-response-bytes: "},
+      {{"--budget-cpu-s", "inf"}, "--budget-cpu-s: "},
+      {{"--fit-workers", "-2"}, "--fit-workers: "},
       {{"--bogus"}, "--bogus: unknown option"},
   };
   for (const auto& [args, prefix] : cases) {
@@ -551,11 +737,29 @@ TEST(Options, BadValuesNameTheFlagOrVariable) {
 
 TEST(Options, HelpListsEveryFlagAndVariable) {
   const std::string usage = Usage();
-  for (const char* name :
-       {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "--http-listen", "RADALIGN_HTTP_LISTEN",
-        "--workers", "--max-queued", "--max-message-bytes", "--drain-timeout-s",
-        "--header-timeout-s", "--read-timeout-s", "--http-threads", "--simulate-threads",
-        "--log-requests", "RADALIGN_LOG_REQUESTS", "--scheduling", "RADALIGN_SCHEDULING"}) {
+  for (const char* name : {"--grpc-listen",
+                           "RADALIGN_GRPC_LISTEN",
+                           "--http-listen",
+                           "RADALIGN_HTTP_LISTEN",
+                           "--workers",
+                           "--max-queued",
+                           "--max-message-bytes",
+                           "--drain-timeout-s",
+                           "--header-timeout-s",
+                           "--read-timeout-s",
+                           "--http-threads",
+                           "--simulate-threads",
+                           "--log-requests",
+                           "RADALIGN_LOG_REQUESTS",
+                           "--scheduling",
+                           "RADALIGN_SCHEDULING",
+                           "--max-request-cpu-s",
+                           "--max-request-memory-bytes",
+                           "--max-response-bytes",
+                           "--budget-cpu-s",
+                           "--budget-memory-bytes",
+                           "--fit-workers",
+                           "RADALIGN_FIT_WORKERS"}) {
     EXPECT_NE(usage.find(name), std::string::npos) << name;
   }
 }
