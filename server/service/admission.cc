@@ -27,9 +27,17 @@ std::unique_ptr<Admission::Ticket> Admission::TryAdmit(const api::RequestCost& c
   const double share = study ? budget_.study_share : 1.0;
   const double cpu_budget = budget_.cpu_s * share;
   const double bytes_budget = static_cast<double>(budget_.memory_bytes) * share;
-  const double cpu_held = study ? study_cpu_s_ : cpu_s_;
-  const double bytes_held = static_cast<double>(study ? study_bytes_ : bytes_);
-  const bool alone = count_ == 0;
+  // Studies count for a fit at most up to their share, so that one large study admitted alone
+  // cannot lock fits out of theirs.
+  const double study_cpu = std::min(study_cpu_s_, budget_.cpu_s * budget_.study_share);
+  const double study_bytes =
+      std::min(static_cast<double>(study_bytes_),
+               static_cast<double>(budget_.memory_bytes) * budget_.study_share);
+  const double cpu_held = study ? study_cpu_s_ : cpu_s_ - study_cpu_s_ + study_cpu;
+  const double bytes_held = study ? static_cast<double>(study_bytes_)
+                                  : static_cast<double>(bytes_ - study_bytes_) + study_bytes;
+  // Alone in its class, a request larger than its budget still runs: the caps bound it.
+  const bool alone = study ? studies_ == 0 : count_ == studies_;
   const char* who = study ? "studies' share of the budget" : "budget";
   if (!alone && budget_.cpu_s > 0 && cpu_held + cost.cpu_s > cpu_budget) {
     refusal->error = api::ResourceExhausted(
@@ -50,7 +58,7 @@ std::unique_ptr<Admission::Ticket> Admission::TryAdmit(const api::RequestCost& c
   }
   cpu_s_ += cost.cpu_s;
   bytes_ += cost.working_bytes;
-  if (study) study_cpu_s_ += cost.cpu_s, study_bytes_ += cost.working_bytes;
+  if (study) study_cpu_s_ += cost.cpu_s, study_bytes_ += cost.working_bytes, ++studies_;
   ++count_;
   return std::make_unique<Ticket>(this, cost, study);
 }
@@ -59,8 +67,9 @@ void Admission::Release(const api::RequestCost& cost, bool study) {
   std::lock_guard lock(mutex_);
   cpu_s_ -= cost.cpu_s;
   bytes_ -= cost.working_bytes;
-  if (study) study_cpu_s_ -= cost.cpu_s, study_bytes_ -= cost.working_bytes;
-  if (--count_ == 0) cpu_s_ = study_cpu_s_ = 0.0;  // no rounding drift left behind
+  if (study) study_cpu_s_ -= cost.cpu_s, study_bytes_ -= cost.working_bytes, --studies_;
+  if (studies_ == 0) study_cpu_s_ = 0.0;  // no rounding drift left behind
+  if (--count_ == 0) cpu_s_ = 0.0;
 }
 
 AdmissionDecision Admit(Admission& admission, const api::Limits& limits,

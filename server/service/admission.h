@@ -49,9 +49,9 @@ class Admission {
     int retry_after_ms = 1000;
   };
 
-  // The ticket, or the refusal when the charge would pass the budget. A request larger than the
-  // whole budget is admitted when nothing else is in flight, so that every request under the
-  // per-request caps can run.
+  // The ticket, or the refusal when the charge would pass the budget. A request larger than its
+  // budget is admitted when no other of its class (study or fit) is in flight, so that every
+  // request under the per-request caps can run; studies count for fits at most up to their share.
   std::unique_ptr<Ticket> TryAdmit(const api::RequestCost& cost, bool study, Refusal* refusal);
 
   double cpu_s_in_flight() const;
@@ -64,7 +64,7 @@ class Admission {
   mutable std::mutex mutex_;
   double cpu_s_ = 0.0, study_cpu_s_ = 0.0;
   std::int64_t bytes_ = 0, study_bytes_ = 0;
-  int count_ = 0;
+  int count_ = 0, studies_ = 0;
 };
 
 // What an adapter decides on its own thread before it queues a call: a request over a cap of

@@ -654,8 +654,13 @@ TEST(Admission, ChargesTheEstimatesInFlightAndKeepsAShareForFits) {
   first.reset();
   fit.reset();
   EXPECT_EQ(admission.cpu_s_in_flight(), 0.0);
-  // Alone, a request larger than the whole budget runs (the per-request caps bound it).
-  EXPECT_NE(admission.TryAdmit({.cpu_s = 50, .working_bytes = 5000}, true, &refusal), nullptr);
+  // Alone, a study larger than the whole budget runs (the per-request caps bound it), and fits
+  // still have their share beside it.
+  auto large = admission.TryAdmit({.cpu_s = 50, .working_bytes = 5000}, true, &refusal);
+  ASSERT_NE(large, nullptr);
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 1, .working_bytes = 1}, true, &refusal), nullptr);
+  EXPECT_NE(admission.TryAdmit({.cpu_s = 4, .working_bytes = 400}, false, &refusal), nullptr)
+      << refusal.error.message;
 }
 
 // --- settings ------------------------------------------------------------------------------------
