@@ -27,10 +27,13 @@ Clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline)
 
 class Reactor final : public grpc::ServerUnaryReactor {
  public:
-  explicit Reactor(std::shared_ptr<CallToken> token) : token_(std::move(token)) {}
+  Reactor(std::shared_ptr<CallToken> token, grpc::ByteBuffer* response)
+      : token_(std::move(token)), response_(response) {}
   void OnCancel() override { token_->Cancel(); }
   void OnDone() override {
-    HandBackMemoryAfter(report_);  // the answer has been sent
+    // The answer has been sent: its bytes go before the memory is handed back.
+    response_->Clear();
+    HandBackMemoryAfter(report_);
     delete this;
   }
   // Before Finish: what the call did, for OnDone.
@@ -38,6 +41,7 @@ class Reactor final : public grpc::ServerUnaryReactor {
 
  private:
   std::shared_ptr<CallToken> token_;  // in flight until gRPC is done with the call
+  grpc::ByteBuffer* response_;        // the call's, valid until OnDone returns
   CallReport report_;
 };
 
@@ -49,7 +53,12 @@ struct Call {
   Reactor* reactor;
 };
 
-void Finish(const Call& call, const grpc::Status& status, const CallReport& report) {
+void Finish(const Call& call, grpc::Status status, const CallReport& report) {
+  // A call torn down while the server drains (its message never arrived, or gRPC cancelled it)
+  // is answered as the drain answers, not as if its client had cancelled.
+  if (status.error_code() == grpc::StatusCode::CANCELLED && !call.context->ready.load()) {
+    status = ToGrpcStatus(ShuttingDown());
+  }
   const double seconds = SecondsSince(call.start);
   call.context->metrics.GrpcHandled(call.method, status.error_code(), seconds, status.ok());
   call.context->metrics.in_flight(Transport::kGrpc).Decrement();
@@ -79,7 +88,7 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
                                 const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
                                 Handler handler) {
   auto token = context.in_flight.Begin(SteadyDeadline(server_context->deadline()));
-  auto* reactor = new Reactor(token);
+  auto* reactor = new Reactor(token, response);
   const Call call{&context, method, Clock::now(), server_context->peer(), reactor};
   context.metrics.GrpcStarted(method);
   context.metrics.in_flight(Transport::kGrpc).Increment();

@@ -381,7 +381,9 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     Log();
     token_.reset();
     if (exchange_.computed) {
-      response_ = {};  // the answer's bytes, before the memory is handed back
+      // The answer's bytes, before the memory is handed back (assigning an empty string would
+      // keep the capacity).
+      std::string().swap(response_.body());
       HandBackMemoryAfter(exchange_.report);
     }
     if (!ec && linger_) return Linger();
