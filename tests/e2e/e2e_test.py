@@ -9,6 +9,7 @@ protobuf-compiler-grpc, curl, prometheus); run with /usr/bin/python3.
 usage: e2e_test.py --server BIN --cli BIN --vectors DIR --proto DIR [unittest options]
 """
 import argparse
+import collections
 import glob
 import json
 import math
@@ -50,6 +51,8 @@ PROMETHEUS_TIMEOUT_S = 60  # from start to the target being up with the counters
 BIAS_KEYS = ("epsilonRad", "tauRad", "betaARad")
 GRPC_CODE = {c.name: int(c.value[0]) for c in grpc.StatusCode}  # "INVALID_ARGUMENT" -> 3
 CURL_COULDNT_CONNECT = 7
+# No cost cap and no budget, for the tests whose studies must run for minutes.
+UNCAPPED = ("--max-request-cpu-s", "0", "--budget-cpu-s", "0")
 
 
 def go_code(name):
@@ -751,7 +754,8 @@ class CliTest(ServerTestCase):
         with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
             long_run = os.path.join(tmp, "simulate.json")
             with open(long_run, "w", encoding="utf-8") as f:  # minutes of Monte Carlo
-                json.dump(paper_simulate_request(runs=20_000, include_tracks=False), f)
+                # Under the default cost cap (30 s of CPU estimated), still many seconds.
+                json.dump(paper_simulate_request(runs=1_500, include_tracks=False), f)
             for transport in self.transports()[1:]:
                 with self.subTest(transport=transport[0]):
                     self.interrupt_simulate(transport, long_run)
@@ -772,7 +776,7 @@ class CliTest(ServerTestCase):
         self.assertEqual(proc.returncode, 130, stderr)
         self.assertIn("interrupted", stderr)
         self.assertEqual(stdout, "")
-        # The server stops the Monte Carlo (else the other tests would queue behind 20,000 runs):
+        # The server stops the Monte Carlo (else the other tests would queue behind 1,500 runs):
         # nothing stays in flight.
         wait_for_in_flight(server, grpc=0, http=0)
         if transport[0] == "--grpc":
@@ -805,7 +809,7 @@ class StartupTest(unittest.TestCase):
         self.assertEqual(response.status, PB.health.HealthCheckResponse.SERVING)
         self.assertEqual(server.terminate(), 0, server.output())
 
-    def test_threads_run_as_sched_batch_unless_told_otherwise(self):
+    def test_threads_run_as_sched_other_unless_told_batch(self):
         # Field 41 of /proc/PID/task/TID/stat is the policy: 3 is SCHED_BATCH, 0 SCHED_OTHER.
         def policies(server):
             out = set()
@@ -814,7 +818,8 @@ class StartupTest(unittest.TestCase):
                     out.add(int(f.read().rsplit(")", 1)[1].split()[38]))
             return out
 
-        for args, want in (((), {3}), (("--scheduling", "normal"), {0})):
+        for args, want in (((), {0}), (("--scheduling", "batch"), {3}),
+                           (("--scheduling", "normal"), {0})):
             server = Server(*args)
             self.addCleanup(server.close)
             self.assertEqual(curl(server.http_url + "/healthz").status, 200)
@@ -869,7 +874,8 @@ class ShutdownTest(unittest.TestCase):
         self.assertEqual(raised.exception.returncode, CURL_COULDNT_CONNECT)
 
     def test_past_the_drain_deadline_calls_end_cleanly_and_it_exits_0(self):
-        server = self.start("--drain-timeout-s", "0.5")
+        # Without the cost cap and the budget, which would refuse these studies at once.
+        server = self.start("--drain-timeout-s", "0.5", *UNCAPPED)
         # Minutes of Monte Carlo: the server exits in time only if the drain deadline cancels it.
         request, over_grpc, over_http = self.simulate_in_flight(server, runs=100_000)
 
@@ -877,14 +883,82 @@ class ShutdownTest(unittest.TestCase):
         self.wait_not_serving()
         with self.assertRaises(grpc.RpcError) as raised:
             over_grpc.result(timeout=CALL_TIMEOUT_S)
-        self.assertIn(raised.exception.code(),
-                      (grpc.StatusCode.UNAVAILABLE, grpc.StatusCode.CANCELLED),
-                      raised.exception.details())
+        self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE,
+                         raised.exception.details())
         reply = over_http.get(timeout=CALL_TIMEOUT_S)
         self.assertIsInstance(reply, HttpReply, reply)  # an answer, not a dropped connection
         self.assert_http_unavailable(reply)
+        self.assertEqual(reply.json()["code"], GRPC_CODE["UNAVAILABLE"], reply.body)
         code = server.terminate()
         self.assertEqual(code, 0, server.output())
+
+    def test_sigterm_at_full_load_answers_every_admitted_call_within_the_drain(self):
+        drain_s = 3.0
+        server = self.start("--drain-timeout-s", str(drain_s), *UNCAPPED)
+        # Every worker busy: a study that outlives the drain on each transport, and fits that
+        # keep arriving over both until the listeners close.
+        _, over_grpc, over_http = self.simulate_in_flight(server, runs=100_000)
+        fit_json = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        fit = json_format.ParseDict(fit_json, PB.alignment.FitRequest())
+        outcomes, stop = queue.Queue(), threading.Event()
+
+        def fits(transport):
+            for _ in range(2000):  # bounded in count, and by the exit
+                if stop.is_set():
+                    return
+                try:
+                    if transport == "grpc":
+                        server.alignment.Fit(fit, timeout=CALL_TIMEOUT_S)
+                        outcomes.put(("grpc", "OK"))
+                    else:
+                        reply = curl(server.http_url + "/v1/alignment:fit", "POST",
+                                     json.dumps(fit_json), timeout_s=CALL_TIMEOUT_S)
+                        outcomes.put(("http", reply.status))
+                except grpc.RpcError as error:
+                    outcomes.put(("grpc", error.code().name))
+                except CurlError as error:  # no connection: the listener has closed
+                    outcomes.put(("http", f"curl exit {error.returncode}"))
+                    return
+        loaders = [threading.Thread(target=fits, args=(t,), daemon=True) for t in ("grpc", "http")]
+        for loader in loaders:
+            loader.start()
+        time.sleep(0.5)
+        start = time.monotonic()
+        server.proc.send_signal(signal.SIGTERM)
+        code = server.proc.wait(EXIT_TIMEOUT_S)
+        exit_s = time.monotonic() - start
+        stop.set()
+        for loader in loaders:
+            loader.join(CALL_TIMEOUT_S)
+        self.assertEqual(code, 0, server.output())
+        # Not a benchmark: the drain timeout bounds the exit, with a margin for the machine.
+        self.assertLess(exit_s, drain_s + 1.5, server.output())
+        with self.assertRaises(grpc.RpcError) as raised:
+            over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)
+        self.assertEqual(reply.json()["code"], GRPC_CODE["UNAVAILABLE"], reply.body)
+        seen = collections.Counter()
+        while not outcomes.empty():
+            seen[outcomes.get()] += 1
+        self.assertIn(("grpc", "OK"), seen)
+        self.assertIn(("http", 200), seen)
+        # Every call the server admitted got an answer or a clean UNAVAILABLE: its own log.
+        codes = collections.Counter(re.findall(r"transport=(grpc|http) .*?\bcode=(\w+)",
+                                               server.stderr()))
+        self.assertLessEqual(set(codes), {("grpc", "OK"), ("grpc", "UNAVAILABLE"),
+                                          ("http", "OK"), ("http", "UNAVAILABLE")}, codes)
+        self.assertIn(("grpc", "UNAVAILABLE"), codes)  # the studies, stopped by the drain
+        # And what the clients saw: no INTERNAL, no dropped call, no other code. gRPC itself
+        # refuses the calls that arrive once it shuts down (UNAVAILABLE), and cancels the few it
+        # had received but not yet handed to the service (CANCELLED: never admitted, not in the
+        # log). A curl that finds no listener (7) or one that closes as it connects (52, 56) was
+        # not admitted either.
+        allowed = {("grpc", "OK"), ("grpc", "UNAVAILABLE"), ("grpc", "CANCELLED"),
+                   ("http", 200), ("http", 503)}
+        allowed |= {("http", f"curl exit {n}") for n in (CURL_COULDNT_CONNECT, 52, 56)}
+        self.assertLessEqual(set(seen), allowed, seen)
 
     def assert_http_unavailable(self, reply):
         """503 with the error body; the code says why: UNAVAILABLE, or CANCELLED (API.md leaves
@@ -927,6 +1001,155 @@ class ShutdownTest(unittest.TestCase):
                         json.dumps(request_json))
         except AssertionError as error:
             return error
+
+
+def http_exchange(url, path, body, headers=None, timeout_s=CALL_TIMEOUT_S):
+    """One POST with http.client: (status, headers as a dict with lower-case names, body)."""
+    import http.client
+    parsed = urllib.parse.urlsplit(url)
+    connection = http.client.HTTPConnection(parsed.hostname, parsed.port, timeout=timeout_s)
+    try:
+        connection.request("POST", path, body=json.dumps(body),
+                           headers={"content-type": "application/json", **(headers or {})})
+        response = connection.getresponse()
+        return (response.status, {k.lower(): v for k, v in response.getheaders()},
+                response.read().decode())
+    finally:
+        connection.close()
+
+
+def vm_rss_bytes(pid):
+    with open(f"/proc/{pid}/status", encoding="ascii") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    raise AssertionError("no VmRSS")
+
+
+class OverloadTest(unittest.TestCase):
+    """README "Overload": the cost caps, admission by the budget, deadlines and memory (own servers)."""
+
+    COSTLY = ({"monteCarloRuns": 100000}, "--max-request-cpu-s")  # 430 s of a worker before
+    HUGE_ANSWER = ({"randomTargets": 2, "rateHz": 10000}, "--max-response-bytes")  # 243 MB
+
+    def start(self, *args):
+        server = Server(*args)
+        self.addCleanup(server.close)
+        return server
+
+    def assert_refused_at_once(self, server, request_json, cap):
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        start = time.monotonic()
+        with self.assertRaises(grpc.RpcError) as raised:
+            server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+        self.assertEqual(raised.exception.code(), grpc.StatusCode.RESOURCE_EXHAUSTED)
+        self.assertIn(cap, raised.exception.details())
+        status, headers, body = http_exchange(server.http_url, "/v1/scenarios:simulate",
+                                              request_json)
+        self.assertEqual(status, 429, body)
+        self.assertIn(cap, json.loads(body)["message"])
+        self.assertNotIn("retry-after", headers)  # over a cap: retrying will not help
+        # Refused before any work: hundreds of seconds, or gigabytes, otherwise.
+        self.assertLess(time.monotonic() - start, 10)
+
+    def test_costly_requests_are_refused_at_once_naming_the_cap_and_the_figure(self):
+        server = self.start()
+        self.assert_refused_at_once(server, *self.COSTLY)
+        self.assert_refused_at_once(server, *self.HUGE_ANSWER)
+        message = self.assert_grpc_message(server, self.COSTLY[0])
+        self.assertRegex(message, r"an estimated \d+(\.\d)? s of CPU")
+        # Ordinary requests still run.
+        request = json_format.ParseDict(paper_simulate_request(runs=4),
+                                        PB.alignment.SimulateRequest())
+        self.assertEqual(server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+                         .monte_carlo_runs, 4)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def assert_grpc_message(self, server, request_json):
+        request = json_format.ParseDict(request_json, PB.alignment.SimulateRequest())
+        with self.assertRaises(grpc.RpcError) as raised:
+            server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+        return raised.exception.details()
+
+    def test_past_the_budget_429_with_retry_after_and_fits_still_run(self):
+        # Two workers, one kept for fits; a budget of 5 s of CPU, so that one long study fills
+        # the studies' share.
+        server = self.start("--workers", "2", "--fit-workers", "1", "--budget-cpu-s", "5",
+                            "--max-request-cpu-s", "0")
+        long_study = paper_simulate_request(runs=1_500, include_tracks=False)  # ~25 s estimated
+        request = json_format.ParseDict(long_study, PB.alignment.SimulateRequest())
+        first = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        wait_for_in_flight(server, grpc=1)
+
+        status, headers, body = http_exchange(server.http_url, "/v1/scenarios:simulate",
+                                              long_study)
+        self.assertEqual(status, 429, body)
+        self.assertIn("--budget-cpu-s", json.loads(body)["message"])
+        self.assertGreaterEqual(int(headers["retry-after"]), 1)
+        with self.assertRaises(grpc.RpcError) as raised:
+            server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+        self.assertEqual(raised.exception.code(), grpc.StatusCode.RESOURCE_EXHAUSTED)
+        pushback = dict(raised.exception.trailing_metadata() or ())
+        self.assertGreaterEqual(int(pushback["grpc-retry-pushback-ms"]), 1000)
+
+        # Fits are not locked out by the study: the worker kept for them answers.
+        fit_json = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        fit = json_format.ParseDict(fit_json, PB.alignment.FitRequest())
+        self.assertGreater(server.alignment.Fit(fit, timeout=10).samples, 0)
+        self.assertEqual(curl(server.http_url + "/v1/alignment:fit", "POST",
+                              json.dumps(fit_json), timeout_s=10).status, 200)
+
+        # A caller that has gone frees its share: the next study is admitted.
+        first.cancel()
+        wait_for_in_flight(server, grpc=0)
+        second = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
+        wait_for_in_flight(server, grpc=1)
+        second.cancel()
+        wait_for_in_flight(server, grpc=0)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def test_http_grpc_timeout_bounds_the_call(self):
+        server = self.start(*UNCAPPED)
+        long_study = paper_simulate_request(runs=20_000, include_tracks=False)
+        start = time.monotonic()
+        status, _, body = http_exchange(server.http_url, "/v1/scenarios:simulate", long_study,
+                                        headers={"grpc-timeout": "300m"})
+        self.assertEqual(status, 504, body)
+        self.assertEqual(json.loads(body)["code"], GRPC_CODE["DEADLINE_EXCEEDED"], body)
+        self.assertLess(time.monotonic() - start, 30)  # minutes without the deadline
+        wait_for_in_flight(server, http=0)  # and the work stopped with it
+        for bad in ("soon", "5", "1.5S", "123456789S"):
+            status, _, body = http_exchange(server.http_url, "/v1/alignment:fit", {},
+                                            headers={"grpc-timeout": bad})
+            self.assertEqual(status, 400, bad)
+            self.assertIn("grpc-timeout", json.loads(body)["message"], bad)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def test_memory_is_handed_back_after_a_large_request(self):
+        server = self.start("--workers", "1")
+        fit_json = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        for _ in range(3):  # the caches of ordinary requests (threads, parser) are in place
+            self.assertEqual(curl(server.http_url + "/v1/alignment:fit", "POST",
+                                  json.dumps(fit_json)).status, 200)
+        before = vm_rss_bytes(server.proc.pid)
+        # 200,000 samples a run kept in full: hundreds of MB at the peak.
+        large = {"randomTargets": 2, "rateHz": 1000}
+        for transport in ("http", "grpc"):
+            if transport == "http":
+                status, _, body = http_exchange(server.http_url, "/v1/scenarios:simulate", large)
+                self.assertEqual(status, 200, body[:300])
+                del body
+            else:
+                request = json_format.ParseDict(large, PB.alignment.SimulateRequest())
+                response = server.alignment.Simulate(request, timeout=CALL_TIMEOUT_S)
+                self.assertEqual(len(response.fit_request.tracks), 2)
+                del response
+            wait_for_in_flight(server, grpc=0, http=0)
+            after = vm_rss_bytes(server.proc.pid)
+            self.assertLess(after, 1.1 * before,
+                            f"{transport}: VmRSS {before / 1e6:.1f} MB before, "
+                            f"{after / 1e6:.1f} MB after")
+        self.assertEqual(server.terminate(), 0, server.output())
 
 
 def setUpModule():  # noqa: N802 (unittest's name)
