@@ -42,7 +42,9 @@ RUN if ldd /usr/local/bin/radalign-server /usr/local/bin/radalign | grep 'not fo
 # Numeric, so Kubernetes' runAsNonRoot can check it without reading /etc/passwd.
 USER 10001:10001
 # Inside the container listen on every interface; publish the ports to choose who can reach them.
-# Drain for 8 s on SIGTERM: under the 10 s that `docker stop` and `podman stop` wait before SIGKILL.
+# Drain for 8 s on SIGTERM: the server exits within it (what still runs is cancelled shortly before
+# the end and answers UNAVAILABLE), under the 10 s that `docker stop` and `podman stop` wait before
+# SIGKILL.
 ENV RADALIGN_GRPC_LISTEN=0.0.0.0:50051 \
     RADALIGN_HTTP_LISTEN=0.0.0.0:8080 \
     RADALIGN_DRAIN_TIMEOUT_S=8

@@ -115,6 +115,10 @@ pre_stop_s = float(pre_stop[1]) if pre_stop[:1] == ["sleep"] else 0.0
 drain_s = float(env.get("RADALIGN_DRAIN_TIMEOUT_S", {}).get("value",
                 image_env.get("RADALIGN_DRAIN_TIMEOUT_S", "nan")))
 grace_s = spec.get("terminationGracePeriodSeconds", 30)
+# The server exits within its drain timeout (it cancels what still runs shortly before the end),
+# so the image's must fit inside the 10 s that `docker stop` and `podman stop` wait by default.
+image_drain_s = float(image_env.get("RADALIGN_DRAIN_TIMEOUT_S", "nan"))
+check(image_drain_s < 10, f"Dockerfile: RADALIGN_DRAIN_TIMEOUT_S {image_drain_s} is not under the 10 s of `stop`")
 check(grace_s > pre_stop_s + drain_s,
       f"Deployment: terminationGracePeriodSeconds {grace_s} <= preStop {pre_stop_s} s + drain {drain_s} s")
 

@@ -24,8 +24,8 @@ spec:
         prometheus.io/port: "8080"
         prometheus.io/path: /metrics
     spec:
-      # Above preStop (5 s) + the drain deadline (RADALIGN_DRAIN_TIMEOUT_S, 20 s) + a margin, so the
-      # kubelet's SIGKILL never cuts a drain short.
+      # Above preStop (5 s) + the drain deadline (RADALIGN_DRAIN_TIMEOUT_S, 20 s; the server exits
+      # within it) + a margin, so the kubelet's SIGKILL never cuts a drain short.
       terminationGracePeriodSeconds: 30
       securityContext:
         runAsNonRoot: true
