@@ -66,13 +66,31 @@ bool Deliverable(CallToken& token) {
   return !token.cancelled() || (token.shut_down() && !token.expired());
 }
 
+// The cost caps' refusal; a request that is also malformed or over a field's own limit gets that
+// error instead, which names the field (checked only then: a Fit's check walks every sample).
+std::optional<api::Error> CheckCost(const v1::FitRequest& request, const api::RequestCost& cost,
+                                    const api::Limits& limits) {
+  auto error = api::CheckRequestCost(cost, limits);
+  if (!error) return std::nullopt;
+  if (auto invalid = api::ValidateFitRequest(request, limits)) return invalid;
+  return error;
+}
+
+std::optional<api::Error> CheckCost(const v1::SimulateRequest& request,
+                                    const api::RequestCost& cost, const api::Limits& limits) {
+  auto error = api::CheckRequestCost(cost, limits);
+  if (!error) return std::nullopt;
+  if (auto invalid = api::ValidateSimulateRequest(request, limits)) return invalid;
+  return error;
+}
+
 }  // namespace
 
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
                                         const ComputeOptions& options, CallReport* report) {
   if (token.CheckDeadline()) return Stopped(token);
   report->cost = api::EstimateCost(request);
-  if (auto error = api::CheckRequestCost(report->cost, options.limits)) return *std::move(error);
+  if (auto error = CheckCost(request, report->cost, options.limits)) return *std::move(error);
   const auto start = Clock::now();
   // Core's fit has no cancellation point yet (it is being reworked to check the token between
   // blocks of samples); until then a Fit runs to its end once started.
@@ -91,7 +109,7 @@ api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& req
   report->runs = request.monte_carlo_runs();
   if (token.CheckDeadline()) return Stopped(token);
   report->cost = api::EstimateCost(request);
-  if (auto error = api::CheckRequestCost(report->cost, options.limits)) return *std::move(error);
+  if (auto error = CheckCost(request, report->cost, options.limits)) return *std::move(error);
   api::SimulateControl control;
   control.threads = options.simulate_threads;
   control.cancel = token.flag();
