@@ -5,7 +5,9 @@
 //   Fit, fit_noisy_raw.json's tracks repeated: 10^5 samples 0.12 s, 10^6 1.65 s (the JSON's
 //     decoding is most of it), 2.77 s with the residuals, 1.55 s with LM and four parameters in
 //     position space; 10^5 samples with a Huber loss by Nelder-Mead 3.8 s, by LM with a noise
-//     model 0.14 s. 10^6 samples held 320 MB beside their 126 MB body at the peak.
+//     model 0.14 s. 10^6 samples held 320 MB beside their 126 MB body at the peak: the message
+//     (56 MB), and the JSON parser's own buffers for a body over 16 MiB, about twice the body
+//     (the HTTP adapter adds those, as they follow from the bytes: service/handlers.cc).
 //   Simulate: the paper scenario (4 targets x 1,000 samples, 20 report times): 16 ms a run with
 //     the forward filter, 123 ms with the RTS smoother; LM on raw plots with a noise model and 10
 //     report times 42 ms; {"randomTargets":2,"rateHz":2000} (400,000 samples a run) 4.2 s, 48 MB
@@ -64,8 +66,6 @@ constexpr int kFitTrackNumbers = 7;         // time, R, sin phi_b, sin phi_h, no
 constexpr int kSimulatedTrackNumbers = 11;  // time, true R u v, measured R u v, smoothed t R u v
 constexpr int kResidualNumbers = 3;         // north, up, east
 constexpr double kExtendedCopyBytesPerSample = 200;  // core's own copy for the extended model
-// A Fit's message, the JSON parser's buffers and core's pass, beside the request's own bytes.
-constexpr double kFitBytesPerSample = 320;
 constexpr double kFixedResponseBytes = 4096;
 
 // The samples' walks of one fit with these options: 1 for the one-pass forms.
@@ -111,9 +111,10 @@ RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool 
                           (include_residuals ? kResidualsPerSample_s : 0.0));
   const double residual_numbers = include_residuals ? samples * kResidualNumbers : 0.0;
   cost.response_bytes = Bytes(kFixedResponseBytes + residual_numbers * kJsonBytesPerNumber);
-  cost.working_bytes = Bytes(
-      samples * kFitBytesPerSample + (extended ? samples * kExtendedCopyBytesPerSample : 0.0) +
-      residual_numbers * kMessageBytesPerNumber + kJsonGrowth * cost.response_bytes);
+  cost.working_bytes =
+      Bytes(samples * kFitTrackNumbers * kMessageBytesPerNumber +
+            (extended ? samples * kExtendedCopyBytesPerSample : 0.0) +
+            residual_numbers * kMessageBytesPerNumber + kJsonGrowth * cost.response_bytes);
   return cost;
 }
 

@@ -55,6 +55,8 @@ struct TrimIfLarge {
 // Bytes of one sample (seven doubles) in a FitRequest: packed binary, and proto3 JSON as clients
 // usually print it (about 12 digits a number).
 constexpr double kBinaryBytesPerSample = 7 * 8;
+// api::ParseJsonInPlace parses a body up to this size with the worker's own parser (json.cc).
+constexpr std::size_t kThreadParserMax_bytes = std::size_t{16} << 20;
 constexpr double kJsonBytesPerSample = 7 * 15;
 
 // An invalid request costs nothing here: the worker refuses it, naming the field (a limit of
@@ -130,7 +132,15 @@ api::RequestCost AdmissionCost(ApiMethod method, const grpc::ByteBuffer& request
 }
 
 api::RequestCost AdmissionCost(ApiMethod method, const std::string& json) {
-  if (method == ApiMethod::kFit) return FitCostFromBytes(json.size(), kJsonBytesPerSample);
+  if (method == ApiMethod::kFit) {
+    api::RequestCost cost = FitCostFromBytes(json.size(), kJsonBytesPerSample);
+    // A body over the size that a worker's own parser takes gets a parser of its own: its
+    // buffers (the padded copy and the index) are about twice the body.
+    if (json.size() > kThreadParserMax_bytes) {
+      cost.working_bytes += 2 * static_cast<std::int64_t>(json.size());
+    }
+    return cost;
+  }
   if (json.size() > kDecodedForAdmissionMax_bytes) return {};
   auto simulate = api::ParseJsonAs<v1::SimulateRequest>(json);
   if (!simulate.ok()) return {};
@@ -138,8 +148,8 @@ api::RequestCost AdmissionCost(ApiMethod method, const std::string& json) {
 }
 
 void HandBackMemoryAfter(const CallReport& report) {
-  if (report.cost.working_bytes > kTrimAfter_bytes ||
-      static_cast<std::int64_t>(report.response_bytes) > kTrimAfter_bytes) {
+  const auto bytes = static_cast<std::int64_t>(report.request_bytes + report.response_bytes);
+  if (report.cost.working_bytes + bytes > kTrimAfter_bytes) {
     malloc_trim(0);
   }
 }

@@ -23,9 +23,10 @@ inline constexpr std::size_t kDecodedForAdmissionMax_bytes = 1 << 20;
 api::RequestCost AdmissionCost(ApiMethod method, const grpc::ByteBuffer& request);
 api::RequestCost AdmissionCost(ApiMethod method, const std::string& json);
 
-// After a large request (its estimated working set or its answer over 64 MiB), hands the freed
-// memory back to the kernel: the worker calls it when the call is done, the transport again once
-// it has sent the answer. main() has glibc keep freed memory for the speed of ordinary requests.
+// After a large request (its estimated working set, its bytes and its answer's over 64 MiB),
+// hands the freed memory back to the kernel: the worker calls it when the call is done, the
+// transport again once it has sent the answer. main() has glibc keep freed memory for the speed of
+// ordinary requests.
 void HandBackMemoryAfter(const CallReport& report);
 
 api::Result<grpc::ByteBuffer> GrpcFit(const grpc::ByteBuffer& request, CallToken& token,
