@@ -94,7 +94,10 @@ api::Result<std::unique_ptr<Server>> Server::Start(const ServerOptions& options)
   return server;
 }
 
-Server::~Server() { Shutdown(std::chrono::seconds(0)); }
+Server::~Server() {
+  // A task still running uses the adapters: it ends before they go.
+  if (!Shutdown(std::chrono::seconds(0))) pool_.Shutdown();
+}
 
 bool Server::Shutdown(std::chrono::duration<double> drain) {
   if (shut_down_) return true;

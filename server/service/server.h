@@ -37,8 +37,8 @@ class Server {
   // requests (503) but still answers probes and scrapes; wait for the requests in flight, cancel
   // what remains shortly before `drain` ends (they answer UNAVAILABLE; a finished result is still
   // delivered), close both listeners, all within `drain`. False when a request that cannot be
-  // interrupted (a Fit) still ran at the end: its worker is left to the process's exit, which
-  // must then follow at once (std::_Exit). Idempotent.
+  // interrupted (a Fit) still ran at the end: the process should then exit at once (std::_Exit;
+  // the destructor would wait for it). Idempotent.
   bool Shutdown(std::chrono::duration<double> drain);
 
  private:

@@ -42,11 +42,7 @@ bool WorkerPool::Shutdown(std::chrono::steady_clock::time_point until) {
     wake_.notify_all();
     const bool idle =
         idle_.wait_until(lock, until, [this] { return queue_.empty() && running_ == 0; });
-    if (!idle) {
-      for (auto& thread : threads_) thread.detach();
-      threads_.clear();
-      return false;
-    }
+    if (!idle) return false;  // the threads stay joinable: Shutdown() or the process's exit
   }
   for (auto& thread : threads_) {
     if (thread.joinable()) thread.join();

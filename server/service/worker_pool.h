@@ -36,8 +36,9 @@ class WorkerPool {
 
   // Runs what is queued, then joins the threads. Idempotent.
   void Shutdown();
-  // The same, but gives up at `until` when a task is still running (a Fit cannot be interrupted):
-  // the threads are then left to the process's exit. False in that case.
+  // The same, but gives up at `until` when a task is still running (a Fit cannot be interrupted),
+  // and returns false: the threads still run, to be joined by Shutdown() (or the destructor), or
+  // left to the process's exit.
   bool Shutdown(std::chrono::steady_clock::time_point until);
 
   int threads() const { return threads_count_; }

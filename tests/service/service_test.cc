@@ -9,7 +9,6 @@
 #include <chrono>
 #include <future>
 #include <map>
-#include <memory>
 #include <optional>
 #include <string>
 #include <thread>
@@ -607,19 +606,22 @@ TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
 }
 
 TEST(WorkerPool, ShutdownGivesUpOnATaskThatOutlivesItsDeadline) {
-  auto pool = std::make_unique<WorkerPool>(1, 1);
+  WorkerPool pool(1, 1);
   std::promise<void> release;
   std::shared_future<void> released = release.get_future().share();
   std::promise<void> started;
-  ASSERT_TRUE(pool->TrySubmit([&, released] {
+  std::atomic<bool> finished{false};
+  ASSERT_TRUE(pool.TrySubmit([&] {
     started.set_value();
     released.wait();
+    finished = true;
   }));
   started.get_future().wait();
-  EXPECT_FALSE(pool->Shutdown(Clock::now() + std::chrono::milliseconds(50)));
-  release.set_value();  // the detached thread ends; the pool object must outlive it here
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  (void)pool.release();  // a detached worker may still read it: leaked on purpose
+  EXPECT_FALSE(pool.Shutdown(Clock::now() + std::chrono::milliseconds(50)));
+  EXPECT_FALSE(pool.TrySubmit([] {}));  // stopping
+  release.set_value();
+  EXPECT_TRUE(pool.Shutdown(Clock::now() + std::chrono::seconds(30)));
+  EXPECT_TRUE(finished.load());
 }
 
 TEST(GrpcTimeout, ParsesGrpcsFormatAndRefusesAnythingElse) {
