@@ -27,9 +27,12 @@ Clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline)
 
 class Reactor final : public grpc::ServerUnaryReactor {
  public:
-  Reactor(std::shared_ptr<CallToken> token, grpc::ByteBuffer* response)
-      : token_(std::move(token)), response_(response) {}
-  void OnCancel() override { token_->Cancel(); }
+  Reactor(std::shared_ptr<CallToken> token, grpc::ByteBuffer* response, WorkerPool* pool)
+      : token_(std::move(token)), response_(response), pool_(pool) {}
+  void OnCancel() override {
+    token_->Cancel();
+    pool_->Wake();
+  }
   void OnDone() override {
     // The answer has been sent: its bytes go before the memory is handed back.
     response_->Clear();
@@ -42,6 +45,7 @@ class Reactor final : public grpc::ServerUnaryReactor {
  private:
   std::shared_ptr<CallToken> token_;  // in flight until gRPC is done with the call
   grpc::ByteBuffer* response_;        // the call's, valid until OnDone returns
+  WorkerPool* pool_;
   CallReport report_;
 };
 
@@ -88,7 +92,7 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
                                 const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
                                 Handler handler) {
   auto token = context.in_flight.Begin(SteadyDeadline(server_context->deadline()));
-  auto* reactor = new Reactor(token, response);
+  auto* reactor = new Reactor(token, response, &context.pool);
   const Call call{&context, method, Clock::now(), server_context->peer(), reactor};
   context.metrics.GrpcStarted(method);
   context.metrics.in_flight(Transport::kGrpc).Increment();

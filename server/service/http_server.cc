@@ -320,6 +320,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
     if (n == 0 || peek_ec) {
       client_gone_ = true;
       if (token_) token_->Cancel();
+      context().pool.Wake();
     }
   }
 

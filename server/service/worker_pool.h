@@ -34,6 +34,10 @@ class WorkerPool {
   bool TrySubmit(std::function<void()> task, Lane lane = Lane::kFit,
                  const std::atomic<bool>* cancelled = nullptr);
 
+  // A caller has gone: a free worker takes its task now (it ends at once and frees what the call
+  // holds, its admission charge among them), even when that task waits for a study lane.
+  void Wake() { wake_.notify_all(); }
+
   // Runs what is queued, then joins the threads. Idempotent.
   void Shutdown();
   // The same, but gives up at `until` when a task is still running (a Fit cannot be interrupted),

@@ -605,6 +605,30 @@ TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
   EXPECT_EQ(ran.load(), 2);  // the gone one still runs (it answers at once), and the new one
 }
 
+TEST(WorkerPool, AQueuedStudyWhoseCallerHasGoneRunsAtOnceWhenWoken) {
+  WorkerPool pool(2, 8, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> study_started;
+  ASSERT_TRUE(pool.TrySubmit(
+      [&] {
+        study_started.set_value();
+        released.wait();
+      },
+      Lane::kStudy));
+  study_started.get_future().wait();
+  std::atomic<bool> gone{false};
+  std::promise<void> gone_ran;
+  ASSERT_TRUE(pool.TrySubmit([&] { gone_ran.set_value(); }, Lane::kStudy, &gone));
+  // The free worker has looked at it and gone back to sleep: it waits for the study lane.
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  gone = true;  // its caller hangs up; the transport tells the pool
+  pool.Wake();
+  EXPECT_EQ(gone_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  release.set_value();
+  pool.Shutdown();
+}
+
 TEST(WorkerPool, ShutdownGivesUpOnATaskThatOutlivesItsDeadline) {
   WorkerPool pool(1, 1);
   std::promise<void> release;
