@@ -508,6 +508,28 @@ TEST(Handlers, AFitFinishedAfterTheDrainCancelledItIsDelivered) {
   EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
 }
 
+TEST(Handlers, AdmissionCostsARequestFromItsBytesBeforeItIsDecoded) {
+  v1::SimulateRequest study;
+  study.set_monte_carlo_runs(1000);
+  const api::RequestCost exact = api::EstimateCost(study);
+  std::string json;
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(study, &json).ok());
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, json).cpu_s, exact.cpu_s);
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, ToBytes(study)).cpu_s, exact.cpu_s);
+  // Malformed, or over a field's own limit: nothing here; the worker names the field.
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, std::string("{")).cpu_s, 0.0);
+  study.set_monte_carlo_runs(10'000'000);
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, ToBytes(study)).cpu_s, 0.0);
+  // A Fit by its size: within a factor of two of its exact estimate.
+  const v1::FitRequest fit = VectorRequest("fit_noisy_raw.json");
+  const double fit_cpu_s = api::EstimateCost(fit).cpu_s;
+  for (const double sized : {AdmissionCost(ApiMethod::kFit, ToBytes(fit)).cpu_s,
+                             AdmissionCost(ApiMethod::kFit, *api::PrintJson(fit)).cpu_s}) {
+    EXPECT_GT(sized, fit_cpu_s / 2);
+    EXPECT_LT(sized, fit_cpu_s * 2);
+  }
+}
+
 TEST(Handlers, ARequestOverACostCapIsRefusedBeforeItRuns) {
   v1::SimulateRequest request;
   request.set_monte_carlo_runs(100'000);  // about 430 s of a worker
