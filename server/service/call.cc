@@ -2,6 +2,7 @@
 
 #include <string>
 #include <utility>
+#include <vector>
 
 namespace radalign::service {
 
@@ -31,6 +32,19 @@ bool InFlight::WaitIdle(Clock::time_point until) {
 void InFlight::CancelAll() {
   std::lock_guard lock(mutex_);
   for (CallToken* token : calls_) token->CancelForShutdown();
+}
+
+int InFlight::AbandonRunning() {
+  std::vector<std::function<void()>> answers;
+  {
+    std::lock_guard lock(mutex_);
+    for (CallToken* token : calls_) {
+      if (auto answer = token->TakeAbandon()) answers.push_back(std::move(answer));
+    }
+  }
+  // Outside the lock: an answer may release the transport's share of its token.
+  for (auto& answer : answers) answer();
+  return static_cast<int>(answers.size());
 }
 
 std::size_t InFlight::count() const {

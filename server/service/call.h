@@ -9,6 +9,7 @@
 #include <condition_variable>
 #include <cstddef>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <unordered_set>
@@ -45,10 +46,32 @@ class CallToken {
   const std::atomic<bool>* flag() const { return &cancelled_; }
   Clock::time_point deadline() const { return deadline_; }
 
+  // A call is answered once: by its worker with the result, or by the drain when it gives up on
+  // work that cannot be interrupted (a Fit), with UNAVAILABLE. Whoever claims it answers.
+  bool ClaimAnswer() { return !answered_.exchange(true); }
+  // The transport's UNAVAILABLE answer, set before the call is queued.
+  void SetAbandon(std::function<void()> answer) {
+    std::lock_guard lock(abandon_mutex_);
+    abandon_ = std::move(answer);
+  }
+  // From the worker: the request's bytes are no longer read, so the call may be answered (and
+  // its buffers freed) while the work goes on.
+  void MarkDecoded() { decoded_.store(true); }
+  // The UNAVAILABLE answer to send when the call is decoded and not answered yet; claims it.
+  std::function<void()> TakeAbandon() {
+    std::lock_guard lock(abandon_mutex_);
+    if (!abandon_ || !decoded_.load() || !ClaimAnswer()) return nullptr;
+    return std::move(abandon_);
+  }
+
  private:
   std::atomic<bool> cancelled_{false};
   std::atomic<bool> shut_down_{false};
+  std::atomic<bool> answered_{false};
+  std::atomic<bool> decoded_{false};
   const Clock::time_point deadline_;
+  std::mutex abandon_mutex_;
+  std::function<void()> abandon_;
 };
 
 // The calls in flight. A token unregisters itself when its last owner lets go of it, so a call is
@@ -63,6 +86,9 @@ class InFlight {
   // True when none is left by `until`.
   bool WaitIdle(Clock::time_point until);
   void CancelAll();  // CancelForShutdown on every call
+  // Answers UNAVAILABLE every call whose work still runs and cannot be stopped (TakeAbandon);
+  // how many.
+  int AbandonRunning();
   std::size_t count() const;
 
  private:

@@ -111,12 +111,15 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
     refuse(*admitted.error, admitted.retry_after_ms);
     return reactor;
   }
+  // The drain's answer, if it gives up on the call; the reactor lives until one Finish.
+  token->SetAbandon([call] { Finish(call, ToGrpcStatus(ShuttingDown()), CallReport{}); });
   // The request and response buffers stay valid until Finish.
   const bool queued = context.pool.TrySubmit(
       [call, token, request, response, handler, ticket = std::move(admitted.ticket)] {
         CallReport report;
         auto result = handler(*request, *token, call.context->compute, &report);
         call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
+        if (!token->ClaimAnswer()) return;  // the drain has answered it (and freed the buffers)
         if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
         response->Swap(&result.value());
         Finish(call, grpc::Status::OK, report);

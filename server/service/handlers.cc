@@ -100,6 +100,7 @@ api::Result<Out> Pipeline(const Bytes& input, Decode decode, Compute compute, En
   report->decode_s = SecondsSince(start);
   report->stages = 1;
   if (error) return *std::move(error);
+  token.MarkDecoded();
 
   auto response = compute(request, token, options, report);
   report->stages = 2;

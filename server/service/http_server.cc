@@ -275,6 +275,7 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       CallReport report;
       auto result = JsonCall(method, *body, *token, self->context().compute, &report);
       self->context().metrics.Record(Transport::kHttp, method, report, result.ok());
+      if (!token->ClaimAnswer()) return;  // the drain has answered it
       auto done = std::make_shared<api::Result<std::string>>(std::move(result));
       net::post(self->stream_.get_executor(), [self, done, report] {
         self->context().metrics.in_flight(Transport::kHttp).Decrement();
@@ -286,6 +287,12 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
         self->Respond(200, kJson, std::move(done->value()));
       });
     };
+    // Weak: the token must not keep its session alive.
+    token->SetAbandon([weak = weak_from_this()] {
+      if (auto self = weak.lock()) {
+        net::post(self->stream_.get_executor(), [self] { self->AnswerAbandoned(); });
+      }
+    });
     if (!context().pool.TrySubmit(task, study ? Lane::kStudy : Lane::kFit, token->flag())) {
       token_.reset();
       context().metrics.in_flight(Transport::kHttp).Decrement();
@@ -293,6 +300,15 @@ class HttpServer::Impl::Session : public std::enable_shared_from_this<Session> {
       return RespondError(ServerBusy(context().pool.threads(), context().pool.max_queued()));
     }
     WatchForHangUp();
+  }
+
+  // The drain gave up on the work, which cannot be interrupted: UNAVAILABLE now, and the result
+  // is dropped when it comes.
+  void AnswerAbandoned() {
+    context().metrics.in_flight(Transport::kHttp).Decrement();
+    StopWatching();
+    if (client_gone_) return Abandon(ShuttingDown());
+    RespondError(ShuttingDown());
   }
 
   // Nothing reads the socket while the request computes, so wait for it to become readable: a

@@ -123,7 +123,11 @@ bool Server::Shutdown(std::chrono::duration<double> drain) {
     in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
     // Bounded, so that a client slow to read its answer cannot hold the exit; stopping the HTTP
     // server closes its connections.
-    in_flight_.WaitIdle(until);
+    const auto abandon_at = cancel_at + (until - cancel_at) / 2;
+    if (!in_flight_.WaitIdle(abandon_at) && in_flight_.AbandonRunning() > 0) {
+      // A Fit cannot be interrupted yet: its caller gets UNAVAILABLE, written in the time left.
+      std::this_thread::sleep_until(until);
+    }
   }
   if (grpc_stop.joinable()) grpc_stop.join();
   const bool clean = pool_.Shutdown(until);

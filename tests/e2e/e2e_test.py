@@ -960,6 +960,35 @@ class ShutdownTest(unittest.TestCase):
         allowed |= {("http", f"curl exit {n}") for n in (CURL_COULDNT_CONNECT, 52, 56)}
         self.assertLessEqual(set(seen), allowed, seen)
 
+    def test_a_fit_that_outlives_the_drain_gets_unavailable_and_it_exits_in_time(self):
+        drain_s = 1.0
+        server = self.start("--drain-timeout-s", str(drain_s))
+        # A Nelder-Mead fit with a robust loss walks its 96,000 samples in every evaluation:
+        # seconds of work that a Fit cannot yet interrupt.
+        case = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        fit_json = dict(case, tracks=case["tracks"] * 80, options={"loss": "HUBER"})
+        fit = json_format.ParseDict(fit_json, PB.alignment.FitRequest())
+        over_grpc = server.alignment.Fit.future(fit, timeout=CALL_TIMEOUT_S)
+        over_http = queue.Queue()
+        threading.Thread(target=lambda: over_http.put(self.post_catching(
+            fit_json, "/v1/alignment:fit")), daemon=True).start()
+        wait_for_in_flight(server, grpc=1, http=1)
+        time.sleep(0.5)  # both decoded and fitting
+        start = time.monotonic()
+        server.proc.send_signal(signal.SIGTERM)
+        code = server.proc.wait(EXIT_TIMEOUT_S)
+        self.assertEqual(code, 0, server.output())
+        self.assertLess(time.monotonic() - start, drain_s + 1.5, server.output())
+        # Answered before the connections closed, not cut off by the exit.
+        with self.assertRaises(grpc.RpcError) as raised:
+            over_grpc.result(timeout=CALL_TIMEOUT_S)
+        self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
+        self.assertIn("shutting down", raised.exception.details())
+        reply = over_http.get(timeout=CALL_TIMEOUT_S)
+        self.assertIsInstance(reply, HttpReply, reply)
+        self.assert_http_unavailable(reply)
+        self.assertEqual(reply.json()["code"], GRPC_CODE["UNAVAILABLE"], reply.body)
+
     def assert_http_unavailable(self, reply):
         """503 with the error body; the code says why: UNAVAILABLE, or CANCELLED (API.md leaves
         CANCELLED's status open; the server maps it to 503, since an HTTP client cannot cancel)."""
@@ -995,10 +1024,9 @@ class ShutdownTest(unittest.TestCase):
         wait_for_in_flight(server, grpc=1, http=1)
         return request, over_grpc, over_http
 
-    def post_catching(self, request_json):
+    def post_catching(self, request_json, route="/v1/scenarios:simulate"):
         try:
-            return curl(self.server.http_url + "/v1/scenarios:simulate", "POST",
-                        json.dumps(request_json))
+            return curl(self.server.http_url + route, "POST", json.dumps(request_json))
         except AssertionError as error:
             return error
 

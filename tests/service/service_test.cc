@@ -560,6 +560,25 @@ TEST(InFlight, CountsTokensUntilReleasedAndCancelsAll) {
   EXPECT_TRUE(in_flight.WaitIdle(Clock::now()));
 }
 
+TEST(InFlight, TheDrainAnswersOnlyDecodedCallsThatNobodyAnsweredYet) {
+  InFlight in_flight;
+  int answered = 0;
+  auto queued = in_flight.Begin();
+  queued->SetAbandon([&] { ++answered; });
+  auto running = in_flight.Begin();
+  running->SetAbandon([&] { ++answered; });
+  running->MarkDecoded();
+  auto finished = in_flight.Begin();
+  finished->SetAbandon([&] { ++answered; });
+  finished->MarkDecoded();
+  ASSERT_TRUE(finished->ClaimAnswer());  // its worker answered
+  EXPECT_EQ(in_flight.AbandonRunning(), 1);
+  EXPECT_EQ(answered, 1);
+  EXPECT_FALSE(running->ClaimAnswer());  // its worker's result is dropped
+  EXPECT_TRUE(queued->ClaimAnswer());    // a queued call answers itself (UNAVAILABLE at once)
+  EXPECT_EQ(in_flight.AbandonRunning(), 0);
+}
+
 TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
   WorkerPool pool(1, 1);
   std::promise<void> release;
