@@ -1,7 +1,7 @@
 // The constants were measured on the Release build (x86-64, the project's 2-core machine shared
-// with other work, `radalign-server --workers 1 --max-request-cpu-s 0 ...`, each request timed
-// by its client over HTTP JSON, and VmHWM read from /proc/PID/status; cost.cc's history has the
-// script), dividing each figure by the work items that drive it and rounding up:
+// with other work, `radalign-server --workers 1` with every cap and budget 0), each request
+// timed by its client over HTTP JSON and VmHWM read from /proc/PID/status; each figure is the
+// measured time or size divided by the work items that drive it, rounded up:
 //   Fit, fit_noisy_raw.json's tracks repeated: 10^5 samples 0.12 s, 10^6 1.65 s (the JSON's
 //     decoding is most of it), 2.77 s with the residuals, 1.55 s with LM and four parameters in
 //     position space; 10^5 samples with a Huber loss by Nelder-Mead 3.8 s, by LM with a noise
