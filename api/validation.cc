@@ -9,6 +9,7 @@
 
 #include "api/convert.h"
 #include "radalign/core/frames.h"
+#include "radalign/core/status.h"
 
 namespace radalign::api {
 namespace {

@@ -8,8 +8,11 @@
 
 #include "api/alignment_api.h"
 #include "api/error.h"
-#include "radalign/core/status.h"
 #include "radalign/v1/alignment.pb.h"
+
+namespace radalign::core {
+class Status;
+}  // namespace radalign::core
 
 namespace radalign::api::internal {
 

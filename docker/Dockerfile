@@ -44,7 +44,9 @@ USER 10001:10001
 # Inside the container listen on every interface; publish the ports to choose who can reach them.
 # /metrics and the probes on their own plain-HTTP port, so that Prometheus and the health checks
 # need neither a certificate nor a token when the API ports use TLS.
-# Drain for 8 s on SIGTERM: under the 10 s that `docker stop` and `podman stop` wait before SIGKILL.
+# Drain for 8 s on SIGTERM: the server exits within it (what still runs is cancelled shortly before
+# the end and answers UNAVAILABLE), under the 10 s that `docker stop` and `podman stop` wait before
+# SIGKILL.
 # TLS and tokens are off here; turn them on with files mounted read-only (README "Security"):
 #   -v ./tls:/etc/radalign/tls:ro -e RADALIGN_TLS_CERT=/etc/radalign/tls/tls.crt
 #   -e RADALIGN_TLS_KEY=/etc/radalign/tls/tls.key [-e RADALIGN_TLS_CLIENT_CA=/etc/radalign/tls/ca.crt]

@@ -34,9 +34,11 @@ find_package(OpenSSL REQUIRED)
 
 add_library(radalign_service
   service/auth.cc
+  service/admission.cc
   service/call.cc
   service/error_mapping.cc
   service/grpc_service.cc
+  service/grpc_timeout.cc
   service/handlers.cc
   service/http_acceptor.cc
   service/http_router.cc

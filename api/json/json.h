@@ -35,6 +35,7 @@
 
 #include <google/protobuf/message.h>
 
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -43,8 +44,11 @@
 
 namespace radalign::api {
 
+// Documents up to this size reuse a parser per thread (api/json/thread_parser.cc); larger ones get
+// their own, which costs the page faults of a fresh index.
+inline constexpr std::size_t kJsonThreadParserMax_bytes = std::size_t{16} << 20;
+
 // Replaces `message` with the parsed value; std::nullopt on success. On error `message` is empty.
-// Documents up to 16 MiB reuse a parser per thread (api/json/thread_parser.cc).
 std::optional<Error> ParseJson(std::string_view json, google::protobuf::Message* message);
 
 // The parser reads up to this many bytes past the end of the text.

@@ -1,5 +1,5 @@
 // ParseJson's thread policy: each thread reuses one simdjson parser (and one padded copy of the
-// text) for documents up to kReusedParserMax_bytes; larger ones get their own.
+// text) for documents up to kJsonThreadParserMax_bytes; larger ones get their own.
 #include <simdjson.h>
 
 #include <cstddef>
@@ -15,9 +15,9 @@ namespace {
 namespace od = simdjson::ondemand;
 
 // A new parser's index (4 bytes per input byte, touched per token) is fresh pages, ~1,400 faults
-// for a 100,000-sample request; so documents up to this size reuse a parser per thread. Larger
-// ones get their own, so a thread does not keep the buffers of the largest request it ever saw.
-constexpr std::size_t kReusedParserMax_bytes = std::size_t{16} << 20;
+// for a 100,000-sample request; so documents up to kJsonThreadParserMax_bytes reuse a parser per
+// thread. Larger ones get their own, so a thread does not keep the buffers of the largest request
+// it ever saw.
 
 // `padded` has the padding in its capacity.
 std::optional<Error> ParseWithThreadParser(const std::string& padded,
@@ -33,7 +33,8 @@ std::optional<Error> ParseWithThreadParser(const std::string& padded,
 static_assert(kJsonPadding_bytes >= simdjson::SIMDJSON_PADDING);
 
 std::optional<Error> ParseJsonInPlace(const std::string& json, google::protobuf::Message* message) {
-  if (json.capacity() - json.size() < kJsonPadding_bytes || json.size() > kReusedParserMax_bytes) {
+  if (json.capacity() - json.size() < kJsonPadding_bytes ||
+      json.size() > kJsonThreadParserMax_bytes) {
     return ParseJson(json, message);
   }
   message->Clear();
@@ -42,7 +43,7 @@ std::optional<Error> ParseJsonInPlace(const std::string& json, google::protobuf:
 
 std::optional<Error> ParseJson(std::string_view json, google::protobuf::Message* message) {
   message->Clear();
-  if (json.size() <= kReusedParserMax_bytes) {
+  if (json.size() <= kJsonThreadParserMax_bytes) {
     thread_local std::string buffer;
     buffer.reserve(json.size() + simdjson::SIMDJSON_PADDING);
     buffer.assign(json);

@@ -2,6 +2,7 @@
 
 #include <string>
 #include <utility>
+#include <vector>
 
 namespace radalign::service {
 
@@ -30,7 +31,20 @@ bool InFlight::WaitIdle(Clock::time_point until) {
 
 void InFlight::CancelAll() {
   std::lock_guard lock(mutex_);
-  for (CallToken* token : calls_) token->Cancel();
+  for (CallToken* token : calls_) token->CancelForShutdown();
+}
+
+int InFlight::AbandonRunning() {
+  std::vector<std::function<void()>> answers;
+  {
+    std::lock_guard lock(mutex_);
+    for (CallToken* token : calls_) {
+      if (auto answer = token->TakeAbandon()) answers.push_back(std::move(answer));
+    }
+  }
+  // Outside the lock: an answer may release the transport's share of its token.
+  for (auto& answer : answers) answer();
+  return static_cast<int>(answers.size());
 }
 
 std::size_t InFlight::count() const {
@@ -40,6 +54,11 @@ std::size_t InFlight::count() const {
 
 api::Error Stopped(const CallToken& token) {
   if (token.expired()) return {api::ErrorCode::kDeadlineExceeded, "deadline exceeded"};
+  if (token.shut_down()) {
+    return {api::ErrorCode::kUnavailable,
+            "server is shutting down: the request was stopped at the end of the drain; retry on "
+            "another replica"};
+  }
   return {api::ErrorCode::kCancelled, "request cancelled"};
 }
 
@@ -52,17 +71,49 @@ api::Error ShuttingDown() {
   return {api::ErrorCode::kUnavailable, "server is shutting down; retry on another replica"};
 }
 
+namespace {
+
+// Whether a finished result still goes to the caller: not past its deadline (a gRPC client has
+// given up by then), not to one that has gone, but yes when only the drain cancelled the call.
+bool Deliverable(CallToken& token) {
+  token.CheckDeadline();
+  return !token.cancelled() || (token.shut_down() && !token.expired());
+}
+
+// The cost caps' refusal; a request that is also malformed or over a field's own limit gets that
+// error instead, which names the field (checked only then: a Fit's check walks every sample).
+std::optional<api::Error> CheckCost(const v1::FitRequest& request, const api::RequestCost& cost,
+                                    const api::Limits& limits) {
+  auto error = api::CheckRequestCost(cost, limits);
+  if (!error) return std::nullopt;
+  if (auto invalid = api::ValidateFitRequest(request, limits)) return invalid;
+  return error;
+}
+
+std::optional<api::Error> CheckCost(const v1::SimulateRequest& request,
+                                    const api::RequestCost& cost, const api::Limits& limits) {
+  auto error = api::CheckRequestCost(cost, limits);
+  if (!error) return std::nullopt;
+  if (auto invalid = api::ValidateSimulateRequest(request, limits)) return invalid;
+  return error;
+}
+
+}  // namespace
+
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,
                                         const ComputeOptions& options, CallReport* report) {
   if (token.CheckDeadline()) return Stopped(token);
+  report->cost = api::EstimateCost(request);
+  if (auto error = CheckCost(request, report->cost, options.limits)) return *std::move(error);
   const auto start = Clock::now();
+  // Core's fit has no cancellation point yet (it is being reworked to check the token between
+  // blocks of samples); until then a Fit runs to its end once started.
   auto response = api::Fit(request, options.limits);
   report->compute_s = SecondsSince(start);
   if (!response.ok()) return response;
   report->samples = response->samples();
   report->evaluations = response->evaluations();
-  // The fit has no cancellation point; a caller that gave up meanwhile gets no result.
-  if (token.CheckDeadline()) return Stopped(token);
+  if (!Deliverable(token)) return Stopped(token);
   return response;
 }
 
@@ -71,6 +122,8 @@ api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& req
                                                   CallReport* report) {
   report->runs = request.monte_carlo_runs();
   if (token.CheckDeadline()) return Stopped(token);
+  report->cost = api::EstimateCost(request);
+  if (auto error = CheckCost(request, report->cost, options.limits)) return *std::move(error);
   api::SimulateControl control;
   control.threads = options.simulate_threads;
   control.cancel = token.flag();
@@ -85,7 +138,7 @@ api::Result<v1::SimulateResponse> ComputeSimulate(const v1::SimulateRequest& req
     }
     return response;
   }
-  if (token.CheckDeadline()) return Stopped(token);
+  if (!Deliverable(token)) return Stopped(token);
   report->runs = response->monte_carlo_runs();
   return response;
 }

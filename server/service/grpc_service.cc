@@ -13,6 +13,9 @@
 namespace radalign::service {
 namespace {
 
+// gRPC's retry pushback (gRFC A6): how long the client should wait before it retries.
+constexpr std::string_view kRetryPushbackHeader = "grpc-retry-pushback-ms";
+
 using Handler = api::Result<grpc::ByteBuffer> (*)(const grpc::ByteBuffer&, CallToken&,
                                                   const ComputeOptions&, CallReport*);
 
@@ -25,12 +28,26 @@ Clock::time_point SteadyDeadline(std::chrono::system_clock::time_point deadline)
 
 class Reactor final : public grpc::ServerUnaryReactor {
  public:
-  explicit Reactor(std::shared_ptr<CallToken> token) : token_(std::move(token)) {}
-  void OnCancel() override { token_->Cancel(); }
-  void OnDone() override { delete this; }
+  Reactor(std::shared_ptr<CallToken> token, grpc::ByteBuffer* response, WorkerPool* pool)
+      : token_(std::move(token)), response_(response), pool_(pool) {}
+  void OnCancel() override {
+    token_->Cancel();
+    pool_->Wake();
+  }
+  void OnDone() override {
+    // The answer has been sent: its bytes go before the memory is handed back.
+    response_->Clear();
+    HandBackMemoryAfter(report_);
+    delete this;
+  }
+  // Before Finish: what the call did, for OnDone.
+  void Keep(const CallReport& report) { report_ = report; }
 
  private:
   std::shared_ptr<CallToken> token_;  // in flight until gRPC is done with the call
+  grpc::ByteBuffer* response_;        // the call's, valid until OnDone returns
+  WorkerPool* pool_;
+  CallReport report_;
 };
 
 struct Call {
@@ -41,7 +58,12 @@ struct Call {
   Reactor* reactor;
 };
 
-void Finish(const Call& call, const grpc::Status& status, const CallReport& report) {
+void Finish(const Call& call, grpc::Status status, const CallReport& report) {
+  // A call torn down while the server drains (its message never arrived, or gRPC cancelled it)
+  // is answered as the drain answers, not as if its client had cancelled.
+  if (status.error_code() == grpc::StatusCode::CANCELLED && !call.context->ready.load()) {
+    status = ToGrpcStatus(ShuttingDown());
+  }
   const double seconds = SecondsSince(call.start);
   call.context->metrics.GrpcHandled(call.method, status.error_code(), seconds, status.ok());
   call.context->metrics.in_flight(Transport::kGrpc).Decrement();
@@ -62,6 +84,7 @@ void Finish(const Call& call, const grpc::Status& status, const CallReport& repo
     if (!status.ok()) line.Add("error", status.error_message());
     call.context->log.Write(line);
   }
+  call.reactor->Keep(report);
   call.reactor->Finish(status);
 }
 
@@ -80,7 +103,7 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
                                 const grpc::ByteBuffer* request, grpc::ByteBuffer* response,
                                 Handler handler) {
   auto token = context.in_flight.Begin(SteadyDeadline(server_context->deadline()));
-  auto* reactor = new Reactor(token);
+  auto* reactor = new Reactor(token, response, &context.pool);
   const Call call{&context, method, Clock::now(), server_context->peer(), reactor};
   context.metrics.GrpcStarted(method);
   context.metrics.in_flight(Transport::kGrpc).Increment();
@@ -91,18 +114,36 @@ grpc::ServerUnaryReactor* Start(const ServiceContext& context, ApiMethod method,
     return reactor;
   }
 
+  const auto refuse = [&](const api::Error& error, int retry_after_ms) {
+    if (retry_after_ms > 0) {
+      server_context->AddTrailingMetadata(std::string(kRetryPushbackHeader),
+                                          std::to_string(retry_after_ms));
+    }
+    Finish(call, ToGrpcStatus(error), CallReport{});
+  };
+  const bool study = method == ApiMethod::kSimulate;
+  AdmissionDecision admitted =
+      Admit(context.admission, context.compute.limits, AdmissionCost(method, *request), study);
+  if (admitted.error) {
+    refuse(*admitted.error, admitted.retry_after_ms);
+    return reactor;
+  }
+  // The drain's answer, if it gives up on the call; the reactor lives until one Finish.
+  token->SetAbandon([call] { Finish(call, ToGrpcStatus(ShuttingDown()), CallReport{}); });
   // The request and response buffers stay valid until Finish.
-  const bool queued = context.pool.TrySubmit([call, token, request, response, handler] {
-    CallReport report;
-    auto result = handler(*request, *token, call.context->compute, &report);
-    call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
-    if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
-    response->Swap(&result.value());
-    Finish(call, grpc::Status::OK, report);
-  });
+  const bool queued = context.pool.TrySubmit(
+      [call, token, request, response, handler, ticket = std::move(admitted.ticket)] {
+        CallReport report;
+        auto result = handler(*request, *token, call.context->compute, &report);
+        call.context->metrics.Record(Transport::kGrpc, call.method, report, result.ok());
+        if (!token->ClaimAnswer()) return;  // the drain has answered it (and freed the buffers)
+        if (!result.ok()) return Finish(call, ToGrpcStatus(result.error()), report);
+        response->Swap(&result.value());
+        Finish(call, grpc::Status::OK, report);
+      },
+      study ? Lane::kStudy : Lane::kFit, token->flag());
   if (!queued) {
-    Finish(call, ToGrpcStatus(ServerBusy(context.pool.threads(), context.pool.max_queued())),
-           CallReport{});
+    refuse(ServerBusy(context.pool.threads(), context.pool.max_queued()), kQueueFullRetryAfterMs);
   }
   return reactor;
 }

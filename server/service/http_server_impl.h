@@ -26,6 +26,7 @@
 
 #include "api/json/json.h"
 #include "service/error_mapping.h"
+#include "service/grpc_timeout.h"
 #include "service/handlers.h"
 #include "service/http_acceptor.h"
 #include "service/http_router.h"

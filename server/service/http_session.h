@@ -257,16 +257,37 @@ class HttpServer::Impl::Session final : public SessionBase,
   }
 
   void Compute() {
-    token_ = context().in_flight.Begin();
-    auto token = token_;
+    auto deadline = Clock::time_point::max();
+    const auto timeout =
+        parser_->get()[beast::string_view(kGrpcTimeoutHeader.data(), kGrpcTimeoutHeader.size())];
+    if (!timeout.empty()) {
+      const auto parsed = ParseGrpcTimeout(View(timeout));
+      if (!parsed) {
+        return RespondError(api::InvalidArgument(
+            std::string(kGrpcTimeoutHeader) + ": '" + std::string(View(timeout)).substr(0, 32) +
+            "' is not a gRPC timeout (1 to 8 digits and a unit H, M, S, m, u or n)"));
+      }
+      deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(*parsed);
+    }
     auto body = std::make_shared<std::string>(std::move(parser_->get().body()));
     const ApiMethod method = *RouteApiMethod(exchange_.route);
+    const bool study = method == ApiMethod::kSimulate;
+    AdmissionDecision admitted =
+        Admit(context().admission, context().compute.limits, AdmissionCost(method, *body), study);
+    if (admitted.error) {
+      retry_after_ms_ = admitted.retry_after_ms;
+      return RespondError(*admitted.error);
+    }
+    token_ = context().in_flight.Begin(deadline);
+    auto token = token_;
     context().metrics.in_flight(Transport::kHttp).Increment();
     layer().expires_never();
-    const bool queued = context().pool.TrySubmit([self = shared_from_this(), token, body, method] {
+    const auto task = [self = shared_from_this(), token, body, method,
+                       ticket = std::move(admitted.ticket)] {
       CallReport report;
       auto result = JsonCall(method, *body, *token, self->context().compute, &report);
       self->context().metrics.Record(Transport::kHttp, method, report, result.ok());
+      if (!token->ClaimAnswer()) return;  // the drain has answered it
       auto done = std::make_shared<api::Result<std::string>>(std::move(result));
       net::post(self->stream_.get_executor(), [self, done, report] {
         self->context().metrics.in_flight(Transport::kHttp).Decrement();
@@ -277,13 +298,29 @@ class HttpServer::Impl::Session final : public SessionBase,
         if (!done->ok()) return self->RespondError(done->error());
         self->Respond(200, kJson, std::move(done->value()));
       });
+    };
+    // Weak: the token must not keep its session alive.
+    token->SetAbandon([weak = this->weak_from_this()] {
+      if (auto self = weak.lock()) {
+        net::post(self->stream_.get_executor(), [self] { self->AnswerAbandoned(); });
+      }
     });
-    if (!queued) {
+    if (!context().pool.TrySubmit(task, study ? Lane::kStudy : Lane::kFit, token->flag())) {
       token_.reset();
       context().metrics.in_flight(Transport::kHttp).Decrement();
+      retry_after_ms_ = kQueueFullRetryAfterMs;
       return RespondError(ServerBusy(context().pool.threads(), context().pool.max_queued()));
     }
     WatchForHangUp();
+  }
+
+  // The drain gave up on the work, which cannot be interrupted: UNAVAILABLE now, and the result
+  // is dropped when it comes.
+  void AnswerAbandoned() {
+    context().metrics.in_flight(Transport::kHttp).Decrement();
+    StopWatching();
+    if (client_gone_) return Abandon(ShuttingDown());
+    RespondError(ShuttingDown());
   }
 
   // Nothing reads the socket while the request computes, so wait for it to become readable: a
@@ -311,6 +348,7 @@ class HttpServer::Impl::Session final : public SessionBase,
     if (n == 0 || peek_ec) {
       client_gone_ = true;
       if (token_) token_->Cancel();
+      context().pool.Wake();
     }
   }
 
@@ -351,6 +389,10 @@ class HttpServer::Impl::Session final : public SessionBase,
                   beast::string_view(content_type.data(), content_type.size()));
     if (!allow_.empty()) response_.set(http::field::allow, allow_);
     allow_.clear();
+    if (retry_after_ms_ > 0) {
+      response_.set(http::field::retry_after, std::to_string((retry_after_ms_ + 999) / 1000));
+    }
+    retry_after_ms_ = 0;
     if (challenge_)
       response_.set(http::field::www_authenticate,
                     beast::string_view(kBearerChallenge.data(), kBearerChallenge.size()));
@@ -372,6 +414,12 @@ class HttpServer::Impl::Session final : public SessionBase,
   void OnWrite(bool close, beast::error_code ec, std::size_t /*bytes*/) {
     Log();
     token_.reset();
+    if (exchange_.computed) {
+      // The answer's bytes, before the memory is handed back (assigning an empty string would
+      // keep the capacity).
+      std::string().swap(response_.body());
+      HandBackMemoryAfter(exchange_.report);
+    }
     if (!ec && linger_) return Linger();
     if (ec || close) return Close();
     ReadHeader();
@@ -462,6 +510,7 @@ class HttpServer::Impl::Session final : public SessionBase,
   http::response<http::string_body> response_;
   Exchange exchange_;
   std::string allow_;
+  int retry_after_ms_ = 0;  // > 0: the next answer carries Retry-After (whole seconds)
   bool keep_alive_ = true;
   bool linger_ = false;       // the request's body is (partly) unread
   bool watching_ = false;     // WatchForHangUp's wait is pending

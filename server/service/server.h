@@ -56,9 +56,12 @@ class Server {
   std::optional<api::Error> ReloadTls();
 
   // Health NOT_SERVING and /readyz 503; gRPC refuses new calls, HTTP refuses new Fit and Simulate
-  // requests (503) but still answers probes and scrapes; wait up to `drain` for the requests in
-  // flight, cancel what remains, close both listeners. Idempotent.
-  void Shutdown(std::chrono::duration<double> drain);
+  // requests (503) but still answers probes and scrapes; wait for the requests in flight, cancel
+  // what remains shortly before `drain` ends (they answer UNAVAILABLE; a finished result is still
+  // delivered; a Fit, which cannot be interrupted, is answered UNAVAILABLE while it runs on),
+  // close both listeners, all within `drain`. False when such a Fit still runs at the end: the
+  // process should then exit at once (std::_Exit; the destructor would wait for it). Idempotent.
+  bool Shutdown(std::chrono::duration<double> drain);
 
  private:
   Server(const ServerOptions& options, Security security);
@@ -73,6 +76,7 @@ class Server {
   Security security_;
   std::atomic<bool> ready_{false};
   WorkerPool pool_;
+  Admission admission_;  // its budget follows the pool's threads
   ServiceContext context_;
   std::unique_ptr<AlignmentService> service_;
   std::unique_ptr<grpc::Server> grpc_server_;

@@ -4,3 +4,7 @@ target_link_libraries(api_test PRIVATE radalign::api)
 
 # The JSON codec (api/json/).
 add_subdirectory(json)
+
+# api::EstimateCost and the request-level cost caps (api/cost.h).
+radalign_add_test(cost_test cost_test.cc)
+target_link_libraries(cost_test PRIVATE radalign::api)

@@ -18,8 +18,10 @@
 #include "google/rpc/code.pb.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
+#include "service/admission.h"
 #include "service/call.h"
 #include "service/error_mapping.h"
+#include "service/grpc_timeout.h"
 #include "service/handlers.h"
 #include "service/http_router.h"
 #include "service/metrics.h"
@@ -428,6 +430,13 @@ TEST(Handlers, CancelledOrExpiredTokenStopsTheCall) {
   EXPECT_EQ(ToHttpReply(out.error()).status, 504);
 }
 
+// Without the cost caps, so that what stops these is the token.
+ComputeOptions Uncapped() {
+  ComputeOptions options;
+  options.limits.max_request_cpu_s = 0;
+  return options;
+}
+
 // 100,000 runs would take minutes; the deadline must stop the Monte Carlo after the run it is in.
 TEST(Handlers, DeadlineStopsALongMonteCarlo) {
   v1::SimulateRequest request;
@@ -435,7 +444,7 @@ TEST(Handlers, DeadlineStopsALongMonteCarlo) {
   request.set_random_targets(4);
   CallToken token(Clock::now() + std::chrono::milliseconds(100));
   CallReport report;
-  auto out = ComputeSimulate(request, token, {}, &report);
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded) << out.error().message;
   EXPECT_TRUE(token.cancelled());
@@ -451,10 +460,91 @@ TEST(Handlers, CancelFromAnotherThreadStopsAMonteCarlo) {
     token.Cancel();
   });
   CallReport report;
-  auto out = ComputeSimulate(request, token, {}, &report);
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
   canceller.join();
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kCancelled) << out.error().message;
+}
+
+TEST(Handlers, TheDrainStopsAMonteCarloWithUnavailable) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);
+  CallToken token;
+  std::thread drain([&token] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    token.CancelForShutdown();
+  });
+  CallReport report;
+  auto out = ComputeSimulate(request, token, Uncapped(), &report);
+  drain.join();
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kUnavailable) << out.error().message;
+  EXPECT_EQ(ToHttpReply(out.error()).status, 503);
+}
+
+// A Fit cannot be interrupted; when the drain gives up on it while it runs, its result is still
+// the caller's.
+TEST(Handlers, AFitFinishedAfterTheDrainCancelledItIsDelivered) {
+  v1::FitRequest request = VectorRequest("fit_noisy_raw.json");
+  request.mutable_options()->set_loss(v1::HUBER);  // Nelder-Mead walks the samples: ~1 s
+  const v1::FitRequest one = request;
+  for (int copy = 0; copy < 24; ++copy) {
+    for (const v1::Track& track : one.tracks()) *request.add_tracks() = track;
+  }
+  CallToken token;
+  std::atomic<bool> cancelled_while_running{false};
+  std::thread drain([&] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    token.CancelForShutdown();
+    cancelled_while_running = true;
+  });
+  CallReport report;
+  auto out = ComputeFit(request, token, Uncapped(), &report);
+  const bool ran_past_the_cancel = cancelled_while_running.load();
+  drain.join();
+  ASSERT_TRUE(ran_past_the_cancel) << "the fit took under 50 ms; make it larger";
+  ASSERT_TRUE(out.ok()) << out.error().message;
+  EXPECT_GT(out->samples(), 0u);
+  // Past its deadline it is not: a gRPC client has given up by then.
+  CallToken late(Clock::now() + std::chrono::milliseconds(20));
+  out = ComputeFit(request, late, Uncapped(), &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
+}
+
+TEST(Handlers, AdmissionCostsARequestFromItsBytesBeforeItIsDecoded) {
+  v1::SimulateRequest study;
+  study.set_monte_carlo_runs(1000);
+  const api::RequestCost exact = api::EstimateCost(study);
+  std::string json;
+  ASSERT_TRUE(google::protobuf::util::MessageToJsonString(study, &json).ok());
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, json).cpu_s, exact.cpu_s);
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, ToBytes(study)).cpu_s, exact.cpu_s);
+  // Malformed, or over a field's own limit: nothing here; the worker names the field.
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, std::string("{")).cpu_s, 0.0);
+  study.set_monte_carlo_runs(10'000'000);
+  EXPECT_EQ(AdmissionCost(ApiMethod::kSimulate, ToBytes(study)).cpu_s, 0.0);
+  // A Fit by its size: within a factor of two of its exact estimate.
+  const v1::FitRequest fit = VectorRequest("fit_noisy_raw.json");
+  const double fit_cpu_s = api::EstimateCost(fit).cpu_s;
+  for (const double sized : {AdmissionCost(ApiMethod::kFit, ToBytes(fit)).cpu_s,
+                             AdmissionCost(ApiMethod::kFit, *api::PrintJson(fit)).cpu_s}) {
+    EXPECT_GT(sized, fit_cpu_s / 2);
+    EXPECT_LT(sized, fit_cpu_s * 2);
+  }
+}
+
+TEST(Handlers, ARequestOverACostCapIsRefusedBeforeItRuns) {
+  v1::SimulateRequest request;
+  request.set_monte_carlo_runs(100'000);  // about 430 s of a worker
+  CallToken token;
+  CallReport report;
+  auto out = ComputeSimulate(request, token, {}, &report);
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kResourceExhausted);
+  EXPECT_NE(out.error().message.find("--max-request-cpu-s"), std::string::npos)
+      << out.error().message;
+  EXPECT_EQ(report.compute_s, 0.0);  // not started
 }
 
 // --- in flight, worker pool ----------------------------------------------------------------------
@@ -472,6 +562,25 @@ TEST(InFlight, CountsTokensUntilReleasedAndCancelsAll) {
   b.reset();
   EXPECT_EQ(in_flight.count(), 0u);
   EXPECT_TRUE(in_flight.WaitIdle(Clock::now()));
+}
+
+TEST(InFlight, TheDrainAnswersOnlyDecodedCallsThatNobodyAnsweredYet) {
+  InFlight in_flight;
+  int answered = 0;
+  auto queued = in_flight.Begin();
+  queued->SetAbandon([&] { ++answered; });
+  auto running = in_flight.Begin();
+  running->SetAbandon([&] { ++answered; });
+  running->MarkDecoded();
+  auto finished = in_flight.Begin();
+  finished->SetAbandon([&] { ++answered; });
+  finished->MarkDecoded();
+  ASSERT_TRUE(finished->ClaimAnswer());  // its worker answered
+  EXPECT_EQ(in_flight.AbandonRunning(), 1);
+  EXPECT_EQ(answered, 1);
+  EXPECT_FALSE(running->ClaimAnswer());  // its worker's result is dropped
+  EXPECT_TRUE(queued->ClaimAnswer());    // a queued call answers itself (UNAVAILABLE at once)
+  EXPECT_EQ(in_flight.AbandonRunning(), 0);
 }
 
 TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
@@ -493,6 +602,136 @@ TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
   pool.Shutdown();
   EXPECT_EQ(ran.load(), 2);
   EXPECT_FALSE(pool.TrySubmit([] {}));  // after shutdown
+}
+
+TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
+  WorkerPool pool(2, 8, 1);  // one worker kept for fits
+  EXPECT_EQ(pool.study_threads(), 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> study_started;
+  ASSERT_TRUE(pool.TrySubmit(
+      [&] {
+        study_started.set_value();
+        released.wait();
+      },
+      Lane::kStudy));
+  study_started.get_future().wait();
+  std::atomic<bool> second_study_ran{false};
+  ASSERT_TRUE(pool.TrySubmit([&] { second_study_ran = true; }, Lane::kStudy));
+  // The second study waits for the study lane; a fit behind it runs on the reserved worker.
+  std::promise<void> fit_ran;
+  ASSERT_TRUE(pool.TrySubmit([&] { fit_ran.set_value(); }, Lane::kFit));
+  EXPECT_EQ(fit_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  EXPECT_FALSE(second_study_ran.load());
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_TRUE(second_study_ran.load());
+}
+
+TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
+  WorkerPool pool(1, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  ASSERT_TRUE(pool.TrySubmit([&] {
+    started.set_value();
+    released.wait();
+  }));
+  started.get_future().wait();
+  std::atomic<bool> gone{false};
+  std::atomic<int> ran{0};
+  ASSERT_TRUE(pool.TrySubmit([&] { ++ran; }, Lane::kFit, &gone));
+  EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }));  // full
+  gone = true;                                   // its caller hung up
+  EXPECT_TRUE(pool.TrySubmit([&] { ++ran; }));
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_EQ(ran.load(), 2);  // the gone one still runs (it answers at once), and the new one
+}
+
+TEST(WorkerPool, AQueuedStudyWhoseCallerHasGoneRunsAtOnceWhenWoken) {
+  WorkerPool pool(2, 8, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> study_started;
+  ASSERT_TRUE(pool.TrySubmit(
+      [&] {
+        study_started.set_value();
+        released.wait();
+      },
+      Lane::kStudy));
+  study_started.get_future().wait();
+  std::atomic<bool> gone{false};
+  std::promise<void> gone_ran;
+  ASSERT_TRUE(pool.TrySubmit([&] { gone_ran.set_value(); }, Lane::kStudy, &gone));
+  // The free worker has looked at it and gone back to sleep: it waits for the study lane.
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  gone = true;  // its caller hangs up; the transport tells the pool
+  pool.Wake();
+  EXPECT_EQ(gone_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  release.set_value();
+  pool.Shutdown();
+}
+
+TEST(WorkerPool, ShutdownGivesUpOnATaskThatOutlivesItsDeadline) {
+  WorkerPool pool(1, 1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  std::atomic<bool> finished{false};
+  ASSERT_TRUE(pool.TrySubmit([&] {
+    started.set_value();
+    released.wait();
+    finished = true;
+  }));
+  started.get_future().wait();
+  EXPECT_FALSE(pool.Shutdown(Clock::now() + std::chrono::milliseconds(50)));
+  EXPECT_FALSE(pool.TrySubmit([] {}));  // stopping
+  release.set_value();
+  EXPECT_TRUE(pool.Shutdown(Clock::now() + std::chrono::seconds(30)));
+  EXPECT_TRUE(finished.load());
+}
+
+TEST(GrpcTimeout, ParsesGrpcsFormatAndRefusesAnythingElse) {
+  using std::chrono::nanoseconds;
+  EXPECT_EQ(ParseGrpcTimeout("300m"), nanoseconds(300'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("5S"), nanoseconds(5'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("2M"), nanoseconds(120'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("1H"), nanoseconds(3'600'000'000'000));
+  EXPECT_EQ(ParseGrpcTimeout("7u"), nanoseconds(7'000));
+  EXPECT_EQ(ParseGrpcTimeout("99999999n"), nanoseconds(99'999'999));
+  for (const char* bad : {"", "S", "5", "5s", "-5S", "5.0S", "123456789S", " 5S", "5S "}) {
+    EXPECT_EQ(ParseGrpcTimeout(bad), std::nullopt) << bad;
+  }
+}
+
+TEST(Admission, ChargesTheEstimatesInFlightAndKeepsAShareForFits) {
+  Admission admission({.cpu_s = 10, .memory_bytes = 1000, .study_share = 0.5, .workers = 2});
+  Admission::Refusal refusal;
+  auto first = admission.TryAdmit({.cpu_s = 4, .working_bytes = 100}, true, &refusal);
+  ASSERT_NE(first, nullptr);
+  // A second study would pass the studies' half of the budget: refused, with a retry hint.
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 2, .working_bytes = 100}, true, &refusal), nullptr);
+  EXPECT_EQ(refusal.error.code, api::ErrorCode::kResourceExhausted);
+  EXPECT_NE(refusal.error.message.find("--budget-cpu-s"), std::string::npos)
+      << refusal.error.message;
+  EXPECT_GE(refusal.retry_after_ms, 1000);
+  // A fit still has the rest.
+  auto fit = admission.TryAdmit({.cpu_s = 5, .working_bytes = 100}, false, &refusal);
+  ASSERT_NE(fit, nullptr);
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 0.1, .working_bytes = 900}, false, &refusal), nullptr);
+  EXPECT_NE(refusal.error.message.find("--budget-memory-bytes"), std::string::npos);
+  first.reset();
+  fit.reset();
+  EXPECT_EQ(admission.cpu_s_in_flight(), 0.0);
+  // Alone, a study larger than the whole budget runs (the per-request caps bound it), and fits
+  // still have their share beside it.
+  auto large = admission.TryAdmit({.cpu_s = 50, .working_bytes = 5000}, true, &refusal);
+  ASSERT_NE(large, nullptr);
+  EXPECT_EQ(admission.TryAdmit({.cpu_s = 1, .working_bytes = 1}, true, &refusal), nullptr);
+  EXPECT_NE(admission.TryAdmit({.cpu_s = 4, .working_bytes = 400}, false, &refusal), nullptr)
+      << refusal.error.message;
 }
 
 // --- settings ------------------------------------------------------------------------------------
@@ -518,15 +757,30 @@ TEST(Options, DefaultsEnvironmentAndFlags) {
                   {"RADALIGN_GRPC_LISTEN", "[::1]:0"},
                   {"RADALIGN_DRAIN_TIMEOUT_S", "2.5"},
                   {"RADALIGN_LOG_REQUESTS", "false"},
-                  {"RADALIGN_SCHEDULING", "normal"}});
+                  {"RADALIGN_SCHEDULING", "batch"},
+                  {"RADALIGN_MAX_REQUEST_CPU_S", "0"},
+                  {"RADALIGN_BUDGET_MEMORY_BYTES", "1048576"},
+                  {"RADALIGN_FIT_WORKERS", "2"}});
   ASSERT_TRUE(parsed.ok()) << parsed.error().message;
   EXPECT_EQ(parsed->options.http_listen, "127.0.0.1:0");  // the flag wins
   EXPECT_EQ(parsed->options.grpc_listen, "[::1]:0");
   EXPECT_EQ(parsed->options.workers, 3);
   EXPECT_EQ(parsed->options.drain_timeout_s, 2.5);
   EXPECT_FALSE(parsed->options.log_requests);
-  EXPECT_FALSE(parsed->options.batch_scheduling);
-  EXPECT_TRUE(Parse({})->options.batch_scheduling);
+  EXPECT_TRUE(parsed->options.batch_scheduling);
+  EXPECT_EQ(parsed->options.max_request_cpu_s, 0.0);
+  EXPECT_EQ(parsed->options.budget_memory_bytes, 1u << 20);
+  EXPECT_EQ(parsed->options.fit_workers, 2);
+  // A request/response server runs with the node's ordinary policy unless told otherwise.
+  EXPECT_FALSE(Parse({})->options.batch_scheduling);
+  // The request caps and budgets an operator would keep (README "Overload").
+  const ServerOptions defaults = Parse({})->options;
+  EXPECT_EQ(defaults.max_request_cpu_s, 30.0);
+  EXPECT_EQ(defaults.max_request_memory_bytes, 512u << 20);
+  EXPECT_EQ(defaults.max_response_bytes, 64u << 20);
+  EXPECT_EQ(defaults.budget_cpu_s, 120.0);
+  EXPECT_EQ(defaults.budget_memory_bytes, 768u << 20);
+  EXPECT_EQ(defaults.fit_workers, -1);
 
   EXPECT_EQ(Parse({"--help"})->action, ParsedCommandLine::Action::kHelp);
 }
@@ -541,6 +795,10 @@ TEST(Options, BadValuesNameTheFlagOrVariable) {
       {{"--drain-timeout-s", "nan"}, "--drain-timeout-s: "},
       {{"--log-requests", "yes"}, "--log-requests: "},
       {{"--scheduling", "fifo"}, "--scheduling: 'fifo' is not batch or normal"},
+      {{"--max-request-cpu-s", "-1"}, "--max-request-cpu-s: "},
+      {{"--max-response-bytes", "1k"}, "--max-response-bytes: "},
+      {{"--budget-cpu-s", "inf"}, "--budget-cpu-s: "},
+      {{"--fit-workers", "-2"}, "--fit-workers: "},
       {{"--bogus"}, "--bogus: unknown option"},
   };
   for (const auto& [args, prefix] : cases) {
@@ -555,11 +813,29 @@ TEST(Options, BadValuesNameTheFlagOrVariable) {
 
 TEST(Options, HelpListsEveryFlagAndVariable) {
   const std::string usage = Usage();
-  for (const char* name :
-       {"--grpc-listen", "RADALIGN_GRPC_LISTEN", "--http-listen", "RADALIGN_HTTP_LISTEN",
-        "--workers", "--max-queued", "--max-message-bytes", "--drain-timeout-s",
-        "--header-timeout-s", "--read-timeout-s", "--http-threads", "--simulate-threads",
-        "--log-requests", "RADALIGN_LOG_REQUESTS", "--scheduling", "RADALIGN_SCHEDULING"}) {
+  for (const char* name : {"--grpc-listen",
+                           "RADALIGN_GRPC_LISTEN",
+                           "--http-listen",
+                           "RADALIGN_HTTP_LISTEN",
+                           "--workers",
+                           "--max-queued",
+                           "--max-message-bytes",
+                           "--drain-timeout-s",
+                           "--header-timeout-s",
+                           "--read-timeout-s",
+                           "--http-threads",
+                           "--simulate-threads",
+                           "--log-requests",
+                           "RADALIGN_LOG_REQUESTS",
+                           "--scheduling",
+                           "RADALIGN_SCHEDULING",
+                           "--max-request-cpu-s",
+                           "--max-request-memory-bytes",
+                           "--max-response-bytes",
+                           "--budget-cpu-s",
+                           "--budget-memory-bytes",
+                           "--fit-workers",
+                           "RADALIGN_FIT_WORKERS"}) {
     EXPECT_NE(usage.find(name), std::string::npos) << name;
   }
 }
