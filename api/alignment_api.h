@@ -53,9 +53,9 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                                              const Limits& limits = {});
 
 // The alignment fit of eq. 8 over the request's tracks. Options of the extended model
-// (parameters, LEVENBERG_MARQUARDT, a robust loss, a noise model) take core::Fit's extended model and fill
-// estimates (in Parameter order), correlation, warnings, outliers and flagged tracks; the default
-// request gives exactly the paper's response, without those fields.
+// (parameters, LEVENBERG_MARQUARDT, a robust loss, a noise model) take core::Fit's extended model
+// and fill estimates (in Parameter order), correlation, warnings, outliers and flagged tracks; the
+// default request gives exactly the paper's response, without those fields.
 Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits = {});
 
 // Simulate -> track -> fit over Monte Carlo runs (paper Fig. 4), with run 0 in full (Fig. 3) and as
