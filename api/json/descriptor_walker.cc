@@ -357,6 +357,9 @@ class Walker {
       return Fail("more than " + std::to_string(kMaxObjectDepth) + " nested objects");
     }
     const Descriptor* type = message->GetDescriptor();
+    // A field given twice (by one name or by both) is refused: parsers disagree on which value
+    // wins, and a request that two of them read differently must not reach the fit.
+    std::vector<bool> seen(static_cast<std::size_t>(type->field_count()), false);
     for (auto entry : object) {
       od::field field;
       if (auto e = std::move(entry).get(field)) return FailJson(e);
@@ -376,6 +379,11 @@ class Walker {
         FailUnsupported(UnsupportedFieldText(descriptor, reason));
         return In(descriptor->name());
       }
+      if (seen[static_cast<std::size_t>(descriptor->index())]) {
+        In(descriptor->name());
+        return Fail("given twice in one object (a duplicate key is refused)");
+      }
+      seen[static_cast<std::size_t>(descriptor->index())] = true;
       od::value value = field.value();
       if (!ParseField(value, message, descriptor, depth)) return In(descriptor->name());
     }
@@ -445,7 +453,6 @@ class Walker {
         return true;
       }
       case FieldDescriptor::CPPTYPE_MESSAGE:
-        // A field name given twice appends to a repeated one and merges a message, as in protobuf.
         return ParseMessageValue(
             value, add ? r->AddMessage(message, field) : r->MutableMessage(message, field), depth);
       case FieldDescriptor::CPPTYPE_FLOAT:

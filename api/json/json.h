@@ -15,7 +15,6 @@
 //     as in protobuf;
 //   - integers: numbers (a double only if integral) and decimal strings, range checked; enums by
 //     name, by number (any int32: proto3 enums are open) or by a declared number as a string;
-//   - a key given twice: the later value wins, messages merge, repeated fields append;
 //   - at most 100 nested objects; nothing after the top-level object; UTF-8 checked.
 // Stricter than protobuf 3.21, which accepts these (each pinned in StricterThanProtobuf...):
 //   - what is not RFC 8259 JSON: trailing commas, single quotes, bare keys, unknown escapes
@@ -24,7 +23,10 @@
 //   - a repeated field is an array of non-null values: protobuf drops a null element (which
 //     would shift a track's columns), wraps a lone value or object in an array and flattens
 //     nested arrays;
-//   - an empty key is an unknown field (protobuf ignores "": null in an array's element).
+//   - an empty key is an unknown field (protobuf ignores "": null in an array's element);
+//   - a field given twice in one object, by either name or both, is an error ("nominal.tau_rad:
+//     given twice ..."); protobuf keeps the later value, and two parsers that read one request
+//     differently are how a request is smuggled past a check.
 // Errors are kInvalidArgument with one line, "path: reason" in proto field names:
 // "tracks[1].foo: unknown field", "tracks[0].sin_phi_b[3]: expected a number, got true",
 // "invalid JSON at byte 812: ..." (with the path of the field it was in, when there is one).

@@ -514,6 +514,10 @@ class ErrorTest(ServerTestCase):
                                "INVALID_ARGUMENT")
         self.assert_http_error(self.http_post("/v1/alignment:fit", '{"options": {"solver": "X"}}'),
                                400, "INVALID_ARGUMENT", "options.solver")
+        # A key given twice (here both names of one field): two parsers could read it differently.
+        self.assert_http_error(
+            self.http_post("/v1/alignment:fit", '{"nominal": {"tauRad": 0.1, "tau_rad": 0.2}}'),
+            400, "INVALID_ARGUMENT", "nominal.tau_rad: given twice")
         reply = self.http_post("/v1/alignment:fit", json.dumps(request), content_type="text/plain")
         self.assertEqual(reply.status, 415, reply.body)
         self.assertEqual(reply.json()["code"], GRPC_CODE["INVALID_ARGUMENT"], reply.body)

@@ -185,15 +185,9 @@ std::string Nested(int objects) {  // `objects` nested AllTypes objects, the roo
 
 std::vector<Case> AgreementCases() {
   std::vector<Case> cases = {
-      // Both name forms, alone, mixed and given twice (the later wins; messages merge; repeated
-      // fields append).
+      // Both name forms, alone and mixed (a field given twice is refused: StricterCases).
       {&kFit, R"({"includeResiduals": true, "options": {"maxEvaluations": 7}})"},
       {&kFit, R"({"include_residuals": true, "options": {"max_evaluations": 7}})"},
-      {&kFit, R"({"nominal": {"betaARad": 1, "beta_a_rad": 2}})"},
-      {&kFit, R"({"nominal": {"tauRad": 1}, "nominal": {"epsilonRad": 2}})"},
-      {&kFit, R"({"tracks": [{"rangeM": [1]}], "tracks": [{"rangeM": [2]}]})"},
-      {&kFit, R"({"includeResiduals": true, "include_residuals": false})"},
-      {&kAll, R"({"rI32": [1], "r_i32": [2]})"},
       {&kAll, R"({"customName": "x"})"},
       {&kAll, R"({"custom": "x"})"},
       {&kAll, R"({"customname": "x"})"},
@@ -210,9 +204,6 @@ std::vector<Case> AgreementCases() {
       {&kFit, R"({"nominal": null, "tracks": null, "includeResiduals": null})"},
       {&kFit, R"({"tracks": [{"targetId": null, "rangeM": null}]})"},
       {&kFit, R"({"options": {"solver": null}})"},
-      {&kAll, R"({"i32": 1, "i32": null})"},
-      {&kAll, R"({"child": {"i32": 1}, "child": null})"},
-      {&kAll, R"({"str": "x", "str": null})"},
       {&kAll, R"({"u64": null, "color": null})"},
       // Empty arrays and objects.
       {&kFit, R"({"tracks": []})"},
@@ -484,6 +475,19 @@ std::vector<Stricter> StricterCases() {
       // An empty key, which protobuf ignores with a null value inside an array's element (and
       // refuses elsewhere).
       {&kFit, R"({"tracks": [{"": null}]})", R"(tracks[0][""]: unknown field)"},
+      // A field given twice in one object, by one name or both: protobuf keeps the later value.
+      {&kFit, R"({"nominal": {"betaARad": 1, "beta_a_rad": 2}})",
+       "nominal.beta_a_rad: given twice"},
+      {&kFit, R"({"nominal": {"tauRad": 1}, "nominal": {"epsilonRad": 2}})",
+       "nominal: given twice"},
+      {&kFit, R"({"tracks": [{"rangeM": [1]}], "tracks": [{"rangeM": [2]}]})",
+       "tracks: given twice"},
+      {&kFit, R"({"includeResiduals": true, "include_residuals": false})",
+       "include_residuals: given twice"},
+      {&kAll, R"({"rI32": [1], "r_i32": [2]})", "r_i32: given twice"},
+      {&kAll, R"({"i32": 1, "i32": null})", "i32: given twice"},
+      {&kAll, R"({"child": {"i32": 1}, "child": null})", "child: given twice"},
+      {&kAll, R"({"str": "x", "str": null})", "str: given twice"},
   };
 }
 
@@ -600,7 +604,8 @@ bool IsStrictJson(const std::string& text) {
 bool IsDocumentedStricterRule(const std::string& error) {
   for (const std::string_view rule :
        {"null is not allowed as an element", "null is not a number", "expected an array",
-        "expected true or false, got the string", "got an array", "[\"\"]: unknown field"}) {
+        "expected true or false, got the string", "got an array", "[\"\"]: unknown field",
+        "given twice in one object"}) {
     if (error.find(rule) != std::string::npos) return true;
   }
   return false;
