@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "common/command_line.h"
 #include "service/auth.h"
 #include "service/http_router.h"
 #include "service/options.h"
@@ -73,14 +74,7 @@ TEST(BearerTokens, AnUnreadableOrEmptyFileIsRefused) {
   EXPECT_NE(none.error().message.find("holds no token"), std::string::npos);
 }
 
-api::Result<ParsedCommandLine> Parse(std::vector<std::string> args,
-                                     std::map<std::string, std::string> env = {}) {
-  return ParseCommandLine(args, [&env](const std::string& name) -> std::optional<std::string> {
-    const auto it = env.find(name);
-    if (it == env.end()) return std::nullopt;
-    return it->second;
-  });
-}
+using testing::Parse;
 
 TEST(SecurityOptions, OffByDefaultAndSetByFlagOrVariable) {
   auto parsed = Parse({});

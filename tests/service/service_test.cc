@@ -15,6 +15,7 @@
 
 #include "api/json/json.h"
 #include "common/api_vectors.h"
+#include "common/command_line.h"
 #include "google/rpc/code.pb.h"
 #include "google/rpc/error_details.pb.h"
 #include "google/rpc/status.pb.h"
@@ -736,14 +737,7 @@ TEST(Admission, ChargesTheEstimatesInFlightAndKeepsAShareForFits) {
 
 // --- settings ------------------------------------------------------------------------------------
 
-api::Result<ParsedCommandLine> Parse(std::vector<std::string> args,
-                                     std::map<std::string, std::string> env = {}) {
-  return ParseCommandLine(args, [&env](const std::string& name) -> std::optional<std::string> {
-    const auto it = env.find(name);
-    if (it == env.end()) return std::nullopt;
-    return it->second;
-  });
-}
+using testing::Parse;
 
 TEST(Options, DefaultsEnvironmentAndFlags) {
   auto parsed = Parse({});
