@@ -81,17 +81,20 @@ pid=$(podman inspect -f '{{.State.Pid}}' "$container")
 [ "$pid" -gt 0 ] || fail "container did not start: $(podman logs "$container" 2>&1)"
 in_container_net() { nsenter --target "$pid" --net "$@"; }
 
-ready=""
-for _ in $(seq 1 100); do
-  if in_container_net curl -fsS --max-time 1 -o /dev/null http://127.0.0.1:8080/healthz 2>/dev/null; then
-    ready=yes
-    break
-  fi
-  [ "$(podman inspect -f '{{.State.Running}}' "$container")" = true ] ||
-    fail "server exited: $(podman logs "$container" 2>&1)"
-  sleep 0.1
-done
-[ -n "$ready" ] || fail "/healthz did not answer within 10 s: $(podman logs "$container" 2>&1)"
+# Waits up to 10 s for URL to answer inside CONTAINER's network; fails naming LABEL if the server
+# exits or does not answer.
+wait_for() {
+  local container=$1 url=$2 label=$3
+  for _ in $(seq 1 100); do
+    in_container_net curl -fsS --max-time 1 -o /dev/null "$url" 2>/dev/null && return 0
+    [ "$(podman inspect -f '{{.State.Running}}' "$container")" = true ] ||
+      fail "${label}server exited: $(podman logs "$container" 2>&1)"
+    sleep 0.1
+  done
+  fail "${label}$url did not answer within 10 s: $(podman logs "$container" 2>&1)"
+}
+
+wait_for "$container" http://127.0.0.1:8080/healthz ""
 logs=$(podman logs "$container" 2>&1)
 grep -q 'grpc listening on 0.0.0.0:50051' <<<"$logs" || fail "no 'grpc listening' line: $logs"
 grep -q 'http listening on 0.0.0.0:8080' <<<"$logs" || fail "no 'http listening' line: $logs"
@@ -206,17 +209,7 @@ podman --runtime "$runtime" run -d --name "$tls_container" \
   "$image_id" >/dev/null 2>"$work/run-tls.log" || fail "podman run (TLS): $(cat "$work/run-tls.log")"
 pid=$(podman inspect -f '{{.State.Pid}}' "$tls_container")
 [ "$pid" -gt 0 ] || fail "TLS container did not start: $(podman logs "$tls_container" 2>&1)"
-ready=""
-for _ in $(seq 1 100); do
-  if in_container_net curl -fsS --max-time 1 -o /dev/null http://127.0.0.1:8081/readyz 2>/dev/null; then
-    ready=yes
-    break
-  fi
-  [ "$(podman inspect -f '{{.State.Running}}' "$tls_container")" = true ] ||
-    fail "TLS server exited: $(podman logs "$tls_container" 2>&1)"
-  sleep 0.1
-done
-[ -n "$ready" ] || fail "TLS: /readyz did not answer within 10 s: $(podman logs "$tls_container" 2>&1)"
+wait_for "$tls_container" http://127.0.0.1:8081/readyz "TLS: "
 podman healthcheck run "$tls_container" >/dev/null || fail "TLS: the HEALTHCHECK reports unhealthy"
 https_fit() {
   in_container_net curl -sS --max-time 30 --cacert "$work/ca.pem" -o "$work/https.json" \
