@@ -93,10 +93,12 @@ std::optional<Error> DrawTargetsIfRandom(const v1::SimulateRequest& request,
 
 }  // namespace
 
-Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits) {
+Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits,
+                            const FitControl& control) {
   if (auto error = CheckFitRequestShape(request, limits)) return *std::move(error);
   return Guarded([&]() -> Result<v1::FitResponse> {
-    const core::FitOptions options = ToCore(request.options(), request.include_residuals());
+    core::FitOptions options = ToCore(request.options(), request.include_residuals());
+    options.stop_requested = control.stop_requested;
     return options.ReportsExtended() ? FitExtendedModel(request, options)
                                      : FitPaperModel(request, options);
   });

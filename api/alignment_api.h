@@ -47,6 +47,13 @@ struct SimulateControl {
   std::function<void(int done, int total)> progress;
 };
 
+// How a Fit call runs; not part of the request.
+struct FitControl {
+  // Polled between blocks of samples (core FitOptions::stop_requested): once it returns true the
+  // fit stops with kCancelled. Empty: runs to its end.
+  std::function<bool()> stop_requested;
+};
+
 // std::nullopt when the request is valid.
 std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Limits& limits = {});
 std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
@@ -56,7 +63,8 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
 // (parameters, LEVENBERG_MARQUARDT, a robust loss, a noise model) take core::Fit's extended model
 // and fill estimates (in Parameter order), correlation, warnings, outliers and flagged tracks; the
 // default request gives exactly the paper's response, without those fields.
-Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits = {});
+Result<v1::FitResponse> Fit(const v1::FitRequest& request, const Limits& limits = {},
+                            const FitControl& control = {});
 
 // Simulate -> track -> fit over Monte Carlo runs (paper Fig. 4), with run 0 in full (Fig. 3) and as
 // a ready-made FitRequest. The injected truth (true_range_bias_m, ..., outlier_fraction) reaches

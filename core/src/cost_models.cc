@@ -185,6 +185,7 @@ Moments ReduceMoments(const Data& data, const Mat3& w0, std::size_t i) {
   {
     const FitTrack& t = data.tracks[i];
     for (std::size_t k = 0; k < data.direction[i].size(); ++k) {
+      PollStop(data.stop, k);
       const Vec3& p = data.direction[i][k];
       const Vec3 a = t.radar[k].range_m * p;
       auto col = x.col(filled);
@@ -221,6 +222,7 @@ std::vector<double> ResidualNorms(const SampleModel& model, const Orientation& n
   out.reserve(static_cast<std::size_t>(data.samples));
   for (std::size_t i = 0; i < data.direction.size(); ++i) {
     for (std::size_t k = 0; k < data.direction[i].size(); ++k) {
+      PollStop(data.stop, k);
       out.push_back(model.Residual(m, i, k, nullptr).norm());
     }
   }

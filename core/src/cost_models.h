@@ -12,6 +12,7 @@
 #include <vector>
 
 #include "bias_model_internal.h"
+#include "interruption.h"
 #include "radalign/core/alignment_reduction.h"
 #include "radalign/core/fit.h"
 
@@ -57,7 +58,8 @@ struct Data {
   bool timed = false;                        // the time bias is in play
   std::vector<std::vector<Vec3>> velocity, acceleration;
   std::int64_t samples = 0;
-  double reference_rms_m = 0.0;  // sqrt(mean |b|^2), for rounding floors
+  double reference_rms_m = 0.0;         // sqrt(mean |b|^2), for rounding floors
+  const StopRequested* stop = nullptr;  // polled by every pass over the samples
 
   const Vec3& Velocity(std::size_t i, std::size_t k) const {
     static const Vec3 kZero = Vec3::Zero();
@@ -114,6 +116,7 @@ class SampleModel final : public CostModel {
     double f = 0.0;
     for (std::size_t i = 0; i < data_.direction.size(); ++i) {
       for (std::size_t k = 0; k < data_.direction[i].size(); ++k) {
+        PollStop(data_.stop, k);
         f += loss_.Rho(Residual(m, i, k, nullptr).squaredNorm());
       }
     }
@@ -141,6 +144,7 @@ class SampleModel final : public CostModel {
     double f = 0.0;
     for (std::size_t i = 0; i < data_.direction.size(); ++i) {
       for (std::size_t k = 0; k < data_.direction[i].size(); ++k) {
+        PollStop(data_.stop, k);
         const Vec3 r = Residual(m, i, k, &jac);
         const double q = r.squaredNorm();
         const double sqrt_w = std::sqrt(loss_.Weight(q));

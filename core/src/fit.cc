@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "fit_routes.h"
+#include "interruption.h"
 #include "radalign/core/crlb.h"
 
 namespace radalign::core {
@@ -111,6 +112,17 @@ std::vector<FitTrack> Rows(std::span<const FitTrackColumns> tracks) {
   return rows;
 }
 
+// Runs a route and turns a stop (interruption.h), thrown from a pass over the samples, into
+// kCancelled.
+template <class Route>
+StatusOr<FitSummary> Interruptible(Route route) {
+  try {
+    return route();
+  } catch (const internal::Interrupted&) {
+    return Status::Cancelled("fit stopped: its caller asked (deadline passed or cancelled)");
+  }
+}
+
 }  // namespace
 
 Status FitOptions::Validate() const {
@@ -131,15 +143,21 @@ bool FitOptions::IsPaperModel() const {
 StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrack> tracks,
                          const FitOptions& options) {
   if (Status s = options.Validate(); !s.ok()) return s;
-  if (options.IsPaperModel()) return internal::FitPaperRoute(nominal, tracks, options);
+  if (options.IsPaperModel()) {
+    return Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
+  }
   const StatusOr<std::vector<Parameter>> parameters = CanonicalParameters(options.parameters);
-  return internal::FitExtendedRoute(nominal, tracks, internal::Columns(*parameters), options);
+  return Interruptible([&] {
+    return internal::FitExtendedRoute(nominal, tracks, internal::Columns(*parameters), options);
+  });
 }
 
 StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrackColumns> tracks,
                          const FitOptions& options) {
   if (Status s = options.Validate(); !s.ok()) return s;
-  if (options.IsPaperModel()) return internal::FitPaperRoute(nominal, tracks, options);
+  if (options.IsPaperModel()) {
+    return Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
+  }
   if (Status s = internal::CheckColumnLengths(tracks); !s.ok()) return s;
   const std::vector<FitTrack> rows = Rows(tracks);
   return Fit(nominal, std::span<const FitTrack>(rows), options);

@@ -130,6 +130,7 @@ std::vector<double> ReportResiduals(const Orientation& nominal, const Columns& c
     if (options.include_residuals) tr.residual_m.reserve(t.radar.size());
     if (m.moments) track_before = ((c_before * m.track_moments[i]).cwiseProduct(c_before)).sum();
     for (std::size_t k = 0; k < t.radar.size(); ++k) {
+      PollStop(data.stop, k);
       const Vec3& p = data.direction[i][k];
       const Vec3& v = data.Velocity(i, k);
       const Vec3& acc = data.Acceleration(i, k);
@@ -231,6 +232,7 @@ StatusOr<FitSummary> FitExtendedRoute(const Orientation& nominal, std::span<cons
       cols.has(Parameter::kTimeBias) || options.initial[Index(Parameter::kTimeBias)] != 0.0;
   StatusOr<Data> prepared = Prepare(tracks, timed);
   if (!prepared.ok()) return prepared.status();
+  prepared->stop = &options.stop_requested;
   const Data& data = *prepared;
   if (3 * data.samples <= cols.count) {
     return Status::FailedPrecondition("fewer residuals (" + std::to_string(3 * data.samples) +

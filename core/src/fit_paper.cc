@@ -126,10 +126,11 @@ Status AddExtendedReport(std::span<const Track> tracks, const FitOptions& option
 
 // Each track's checked reduction about the nominal into per_track, their sum into *total.
 template <class Track>
-Status ReduceTracks(std::span<const Track> tracks, const Mat3& w_nominal,
+Status ReduceTracks(std::span<const Track> tracks, const Mat3& w_nominal, const StopRequested* stop,
                     std::vector<AlignmentReduction>* per_track, AlignmentReduction* total,
                     FitSummary* out) {
   for (std::size_t i = 0; i < tracks.size(); ++i) {
+    PollStop(stop);
     const Track& t = tracks[i];
     AlignmentReduction& track_reduction = (*per_track)[i];
     if (!ReduceTrack(t, w_nominal, &track_reduction)) {
@@ -156,7 +157,10 @@ StatusOr<FitSummary> FitPaperTracks(const Orientation& nominal, std::span<const 
   out.tracks.resize(tracks.size());
   AlignmentReduction reduction;
   std::vector<AlignmentReduction> per_track(tracks.size());
-  if (Status s = ReduceTracks(tracks, w_nominal, &per_track, &reduction, &out); !s.ok()) return s;
+  const StopRequested* stop = &options.stop_requested;
+  if (Status s = ReduceTracks(tracks, w_nominal, stop, &per_track, &reduction, &out); !s.ok()) {
+    return s;
+  }
   StatusOr<FitSolution> solved = SolveReduced(nominal, reduction, options);
   if (!solved.ok()) return solved.status();
   const AngleBias bias = solved->bias;
@@ -166,6 +170,7 @@ StatusOr<FitSummary> FitPaperTracks(const Orientation& nominal, std::span<const 
   const bool keep = options.include_residuals || options.ReportsExtended();
   double after_total = 0.0;
   for (std::size_t i = 0; i < tracks.size(); ++i) {
+    PollStop(stop);
     TrackResidual& r = out.tracks[i];
     std::optional<double> after;
     if (!keep) after = ObjectiveAbout(per_track[i], w_nominal, w_hat);

@@ -39,6 +39,7 @@ struct NelderMeadData {
   const FullBias* origin;
   const ParameterVector* scale;
   int evaluations = 0;
+  bool interrupted = false;  // a stop (interruption.h), carried across NLopt's C frames
 };
 
 double NelderMeadObjective(const std::vector<double>& x, std::vector<double>& /*grad*/,
@@ -49,7 +50,12 @@ double NelderMeadObjective(const std::vector<double>& x, std::vector<double>& /*
   for (int j = 0; j < d->cols->count; ++j) {
     theta[Index(d->cols->list[j])] += x[j] * (*d->scale)[j];
   }
-  return d->model->Cost(theta);
+  try {
+    return d->model->Cost(theta);
+  } catch (const Interrupted&) {
+    d->interrupted = true;
+    throw nlopt::forced_stop();  // the one exception NLopt passes on as itself
+  }
 }
 
 }  // namespace
@@ -182,6 +188,7 @@ StatusOr<Solution> SolveNelderMead(const CostModel& model, const Columns& cols,
                                              .f_tolerance_rel = options.f_tolerance_rel,
                                              .max_evaluations = budget},
                                             &x, &f);
+    if (data.interrupted) throw Interrupted{};
     if (!t.ok()) return t.status();
     s.termination = *t;
     if (*t == Termination::kRoundoffLimited || *t == Termination::kForcedStop) {

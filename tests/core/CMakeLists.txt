@@ -12,3 +12,4 @@ radalign_add_test(efficiency_test LABEL acceptance efficiency_test.cc)
 # The internal cost models (core/src/cost_models.h), tested against each other.
 radalign_add_test(cost_models_test cost_models_test.cc)
 target_include_directories(cost_models_test PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
+radalign_add_test(fit_interruption_test fit_interruption_test.cc)

@@ -74,6 +74,12 @@
 // sigma^2 = sum w_k |r_k|^2 / (3 sum w_k - P), the Gauss-Newton covariance with the residual
 // variance (w_k = 1 for the squared loss).
 //
+// Interruption. options.stop_requested, when set, is polled at every track and every 16384
+// samples of each pass over the samples (the per-sample cost and Jacobian in every solver step, the
+// moments, the report); once it returns true, Fit returns kCancelled ("fit stopped ...") within
+// about a millisecond of work. The one-pass reductions of the paper's route are polled between
+// tracks: a pass over the largest request the API admits takes milliseconds.
+//
 // Reentrant: no shared state; Monte Carlo workers may call Fit concurrently.
 #pragma once
 

@@ -9,6 +9,7 @@
 // of any set): both are kept, the paper's in the fields named paper_*.
 #pragma once
 
+#include <functional>
 #include <optional>
 #include <vector>
 
@@ -37,6 +38,9 @@ struct FitOptions {
   // Start of the estimated parameters and the value of the held ones (units of bias_model.h).
   FullBias initial = FullBias::Zero();
   bool include_residuals = false;  // per-sample position residuals in the tracks
+  // Polled between blocks of samples (fit.h "Interruption"): once it returns true the fit stops
+  // with kCancelled. Empty: never polled. The service passes its call's deadline and cancellation.
+  std::function<bool()> stop_requested;
 
   // --- the paper's route: Nelder-Mead over the three angles in radians, from zero ---
   double paper_initial_step_rad = 1e-3;  // initial simplex step, of the order of the bias

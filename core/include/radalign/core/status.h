@@ -15,7 +15,7 @@ enum class StatusCode {
   kInvalidArgument,     // the input is malformed or outside the model's domain
   kFailedPrecondition,  // well-formed input that cannot be fitted (too few samples, degenerate
                         // geometry)
-  kCancelled,           // stopped on request (Monte Carlo)
+  kCancelled,           // stopped on request (Monte Carlo, FitOptions::stop_requested)
   kInternal,            // a numerical failure inside a solver
 };
 
