@@ -105,12 +105,18 @@ api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken
   if (token.CheckDeadline()) return Stopped(token);
   report->cost = api::EstimateCost(request);
   if (auto error = CheckCost(request, report->cost, options.limits)) return *std::move(error);
+  api::FitControl control;
+  // Between blocks of samples: a caller gone, its deadline passed or the drain's end stop the fit.
+  control.stop_requested = [&token] { return token.CheckDeadline(); };
   const auto start = Clock::now();
-  // Core's fit has no cancellation point yet (it is being reworked to check the token between
-  // blocks of samples); until then a Fit runs to its end once started.
-  auto response = api::Fit(request, options.limits);
+  auto response = api::Fit(request, options.limits, control);
   report->compute_s = SecondsSince(start);
-  if (!response.ok()) return response;
+  if (!response.ok()) {
+    if (response.error().code == api::ErrorCode::kCancelled && token.cancelled()) {
+      return Stopped(token);
+    }
+    return response;
+  }
   report->samples = response->samples();
   report->evaluations = response->evaluations();
   if (!Deliverable(token)) return Stopped(token);

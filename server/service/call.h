@@ -24,7 +24,8 @@ namespace radalign::service {
 using Clock = std::chrono::steady_clock;
 
 // Set when the caller cancels, the deadline passes or the server gives up draining; read by the
-// Monte Carlo between runs (api::SimulateControl.cancel).
+// Monte Carlo between runs (api::SimulateControl.cancel) and by a Fit between blocks of samples
+// (api::FitControl.stop_requested).
 class CallToken {
  public:
   explicit CallToken(Clock::time_point deadline = Clock::time_point::max()) : deadline_(deadline) {}
@@ -47,7 +48,8 @@ class CallToken {
   Clock::time_point deadline() const { return deadline_; }
 
   // A call is answered once: by its worker with the result, or by the drain when it gives up on
-  // work that cannot be interrupted (a Fit), with UNAVAILABLE. Whoever claims it answers.
+  // work that has not stopped when cancelled (a Monte Carlo run still running), with UNAVAILABLE.
+  // Whoever claims it answers.
   bool ClaimAnswer() { return !answered_.exchange(true); }
   // The transport's UNAVAILABLE answer, set before the call is queued.
   void SetAbandon(std::function<void()> answer) {
@@ -131,7 +133,7 @@ inline constexpr int kQueueFullRetryAfterMs = 1000;
 api::Error ShuttingDown();
 
 // api::Fit / api::Simulate under the token: refused if it is already set or the request's
-// estimated cost is over options.limits' caps, stopped (Simulate) when it is set meanwhile, and
+// estimated cost is over options.limits' caps, stopped when it is set meanwhile, and
 // DEADLINE_EXCEEDED if the deadline passed before the work finished. A result finished while the
 // drain cancelled the call is still delivered.
 api::Result<v1::FitResponse> ComputeFit(const v1::FitRequest& request, CallToken& token,

@@ -262,12 +262,14 @@ bool Server::Shutdown(std::chrono::duration<double> drain) {
   if (metrics_http_ != nullptr) metrics_http_->BeginDrain();
 
   if (!in_flight_.WaitIdle(cancel_at)) {
-    in_flight_.CancelAll();  // a cancelled Monte Carlo stops after the run it is in
+    // A cancelled Monte Carlo stops after the run it is in, a Fit within a block of samples.
+    in_flight_.CancelAll();
     // Bounded, so that a client slow to read its answer cannot hold the exit; stopping the HTTP
     // server closes its connections.
     const auto abandon_at = cancel_at + (until - cancel_at) / 2;
     if (!in_flight_.WaitIdle(abandon_at) && in_flight_.AbandonRunning() > 0) {
-      // A Fit cannot be interrupted yet: its caller gets UNAVAILABLE, written in the time left.
+      // Work still running (a long Monte Carlo run): its caller gets UNAVAILABLE, written in the
+      // time left.
       std::this_thread::sleep_until(until);
     }
   }

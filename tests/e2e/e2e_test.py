@@ -969,7 +969,7 @@ class ShutdownTest(unittest.TestCase):
         server = self.start("--drain-timeout-s", str(drain_s))
         # A Nelder-Mead fit of eight parameters with a robust loss walks its 96,000 samples in
         # every evaluation: about 5 s of work on a quiet core (the three angles alone take 1.4 s,
-        # too close to the drain), which a Fit cannot yet interrupt.
+        # too close to the drain), which the drain's cancel stops within a block of samples.
         case = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
         parameters = ["EPSILON", "TAU", "BETA_A", "RANGE_BIAS", "RANGE_GAIN", "SITE_NORTH",
                       "SITE_UP", "SITE_EAST"]
@@ -1159,6 +1159,65 @@ class OverloadTest(unittest.TestCase):
                                             headers={"grpc-timeout": bad})
             self.assertEqual(status, 400, bad)
             self.assertIn("grpc-timeout", json.loads(body)["message"], bad)
+        self.assertEqual(server.terminate(), 0, server.output())
+
+    def test_a_fit_stops_when_its_deadline_passes_or_its_caller_goes(self):
+        server = self.start(*UNCAPPED)
+        # Nelder-Mead with a robust loss walks the 48,000 samples in every evaluation: seconds.
+        case = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        fit_json = dict(case, tracks=case["tracks"] * 40,
+                        options={"loss": "HUBER", "parameters": ["EPSILON", "TAU", "BETA_A",
+                                                                 "RANGE_BIAS", "RANGE_GAIN"]})
+        fit = json_format.ParseDict(fit_json, PB.alignment.FitRequest())
+
+        def compute_s(transport):
+            """Seconds of the compute stage so far, over the transport's finished calls."""
+            samples = parse_metrics(curl(server.http_url + "/metrics").body)
+            return metric_value(samples, "radalign_request_stage_seconds_sum",
+                                transport=transport, stage="compute")
+
+        def compute_of(transport, call):
+            before = compute_s(transport)
+            call()
+            wait_for_in_flight(server, **{transport: 0})  # the work has stopped
+            return compute_s(transport) - before
+
+        full_s = compute_of("grpc", lambda: server.alignment.Fit(fit, timeout=CALL_TIMEOUT_S))
+        self.assertGreater(full_s, 1.0, "the fit is too small to tell a stop from its end")
+
+        def http_deadline():
+            status, _, body = http_exchange(server.http_url, "/v1/alignment:fit", fit_json,
+                                            headers={"grpc-timeout": "200m"})
+            self.assertEqual(status, 504, body)
+
+        def http_caller_gone():
+            host, port = server.http_url.split("//")[1].split(":")
+            body = json.dumps(fit_json).encode()
+            with socket.create_connection((host, int(port))) as sock:
+                sock.sendall(b"POST /v1/alignment:fit HTTP/1.1\r\nHost: t\r\nContent-Type: "
+                             b"application/json\r\nContent-Length: %d\r\n\r\n" % len(body)
+                             + body)
+                wait_for_in_flight(server, http=1)
+                time.sleep(0.2)
+
+        def grpc_deadline():
+            with self.assertRaises(grpc.RpcError) as raised:
+                server.alignment.Fit(fit, timeout=0.2)
+            self.assertEqual(raised.exception.code(), grpc.StatusCode.DEADLINE_EXCEEDED)
+
+        def grpc_cancelled():
+            call = server.alignment.Fit.future(fit, timeout=CALL_TIMEOUT_S)
+            wait_for_in_flight(server, grpc=1)
+            time.sleep(0.2)
+            call.cancel()
+
+        for what, transport, call in (("HTTP grpc-timeout", "http", http_deadline),
+                                      ("HTTP client hung up", "http", http_caller_gone),
+                                      ("gRPC deadline", "grpc", grpc_deadline),
+                                      ("gRPC cancel", "grpc", grpc_cancelled)):
+            with self.subTest(what):
+                # Stopped within a block of samples, not after the fit's seconds.
+                self.assertLess(compute_of(transport, call), full_s / 2)
         self.assertEqual(server.terminate(), 0, server.output())
 
     def test_memory_is_handed_back_after_a_large_request(self):

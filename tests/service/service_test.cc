@@ -483,34 +483,45 @@ TEST(Handlers, TheDrainStopsAMonteCarloWithUnavailable) {
   EXPECT_EQ(ToHttpReply(out.error()).status, 503);
 }
 
-// A Fit cannot be interrupted; when the drain gives up on it while it runs, its result is still
-// the caller's.
-TEST(Handlers, AFitFinishedAfterTheDrainCancelledItIsDelivered) {
+// A Fit of about a second (Nelder-Mead walks the 30,000 samples at every evaluation), which its
+// token stops within a block of samples: the drain with UNAVAILABLE, the caller with CANCELLED and
+// its deadline with DEADLINE_EXCEEDED. Finished, it would have been delivered (Deliverable).
+TEST(Handlers, ARunningFitIsStoppedByItsToken) {
   v1::FitRequest request = VectorRequest("fit_noisy_raw.json");
-  request.mutable_options()->set_loss(v1::HUBER);  // Nelder-Mead walks the samples: ~1 s
+  request.mutable_options()->set_loss(v1::HUBER);
   const v1::FitRequest one = request;
   for (int copy = 0; copy < 24; ++copy) {
     for (const v1::Track& track : one.tracks()) *request.add_tracks() = track;
   }
-  CallToken token;
-  std::atomic<bool> cancelled_while_running{false};
-  std::thread drain([&] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    token.CancelForShutdown();
-    cancelled_while_running = true;
-  });
+  const auto stopped_after_50_ms = [&request](void (*stop)(CallToken&)) {
+    CallToken token;
+    std::thread stopper([&token, stop] {
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+      stop(token);
+    });
+    CallReport report;
+    auto out = ComputeFit(request, token, Uncapped(), &report);
+    stopper.join();
+    return out;
+  };
+  auto out = stopped_after_50_ms([](CallToken& t) { t.CancelForShutdown(); });
+  ASSERT_FALSE(out.ok()) << "the fit took under 50 ms; make it larger";
+  EXPECT_EQ(out.error().code, ErrorCode::kUnavailable) << out.error().message;
+  out = stopped_after_50_ms([](CallToken& t) { t.Cancel(); });
+  ASSERT_FALSE(out.ok());
+  EXPECT_EQ(out.error().code, ErrorCode::kCancelled) << out.error().message;
+
+  CallToken late(Clock::now() + std::chrono::milliseconds(50));
   CallReport report;
-  auto out = ComputeFit(request, token, Uncapped(), &report);
-  const bool ran_past_the_cancel = cancelled_while_running.load();
-  drain.join();
-  ASSERT_TRUE(ran_past_the_cancel) << "the fit took under 50 ms; make it larger";
-  ASSERT_TRUE(out.ok()) << out.error().message;
-  EXPECT_GT(out->samples(), 0u);
-  // Past its deadline it is not: a gRPC client has given up by then.
-  CallToken late(Clock::now() + std::chrono::milliseconds(20));
   out = ComputeFit(request, late, Uncapped(), &report);
   ASSERT_FALSE(out.ok());
-  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded);
+  EXPECT_EQ(out.error().code, ErrorCode::kDeadlineExceeded) << out.error().message;
+  EXPECT_TRUE(late.cancelled());
+  // The same request runs to its end when nothing stops it.
+  CallToken free;
+  out = ComputeFit(request, free, Uncapped(), &report);
+  ASSERT_TRUE(out.ok()) << out.error().message;
+  EXPECT_EQ(out->samples(), 25u * 1200u);
 }
 
 TEST(Handlers, AdmissionCostsARequestFromItsBytesBeforeItIsDecoded) {
