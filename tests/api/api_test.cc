@@ -1,5 +1,6 @@
 // The transport-neutral API layer (api/): validation, proto <-> core conversion, JSON, and
 // Fit on the shared vectors.
+#include <google/protobuf/unknown_field_set.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -8,6 +9,7 @@
 #include <functional>
 #include <limits>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -302,6 +304,47 @@ void AddTargets(v1::SimulateRequest& r, int count) {
     t->mutable_position_m()->set_east(20e3 + 1e3 * i);
     t->mutable_velocity_mps()->set_north(-150.0);
   }
+}
+
+// What binary protobuf parses on but keeps aside: a field number the schema lacks, or a known one
+// with another wire type. JSON refuses an unknown field; validation refuses these, naming them.
+TEST(ApiValidation, FieldsThatBinaryProtobufKeptAsideAreRefusedNamingThem) {
+  using google::protobuf::Message;
+  const auto unknown = [](Message* m) { return m->GetReflection()->MutableUnknownFields(m); };
+  const auto refusal = [](const std::optional<Error>& error) {
+    if (!error) return std::string("(accepted)");
+    EXPECT_EQ(error->code, ErrorCode::kInvalidArgument) << error->message;
+    return error->message;
+  };
+
+  v1::FitRequest fit = ValidFitRequest();
+  unknown(&fit)->AddVarint(99, 5);
+  EXPECT_EQ(refusal(ValidateFitRequest(fit)),
+            "#99: unknown field (binary protobuf, wire type varint)");
+
+  fit = ValidFitRequest();
+  unknown(fit.mutable_tracks(1))->AddVarint(2, 1);  // time_s: repeated double
+  EXPECT_EQ(refusal(ValidateFitRequest(fit)),
+            "tracks[1].time_s: wire type varint does not match the field's type (double)");
+
+  fit = ValidFitRequest();
+  unknown(fit.mutable_options()->mutable_noise())->AddFixed32(40, 0);
+  EXPECT_EQ(refusal(ValidateFitRequest(fit)),
+            "options.noise.#40: unknown field (binary protobuf, wire type fixed32)");
+
+  v1::SimulateRequest simulate = SmallSimulateRequest();
+  AddTargets(simulate, 2);
+  unknown(simulate.mutable_targets(1)->mutable_position_m())->AddLengthDelimited(1, "x");
+  EXPECT_EQ(refusal(ValidateSimulateRequest(simulate)),
+            "targets[1].position_m.north: wire type length-delimited does not match the "
+            "field's type (double)");
+
+  // From the wire: field 1 (nominal, a message) sent as a varint.
+  v1::FitRequest parsed;
+  ASSERT_TRUE(
+      parsed.ParseFromString(std::string("\x08\x05", 2) + ValidFitRequest().SerializeAsString()));
+  EXPECT_EQ(refusal(ValidateFitRequest(parsed)),
+            "nominal: wire type varint does not match the field's type (message)");
 }
 
 TEST(ApiValidation, EachSimulateRuleNamesTheField) {
