@@ -112,6 +112,34 @@ std::string_view JsonErrorText(simdjson::error_code error) {
   }
 }
 
+// simdjson finds that the structure does not close where the input ends before it reads a value,
+// and reports it at byte 0 as one error for two causes; the text tells them apart, and where.
+std::string UnclosedText(std::string_view input) {
+  const std::string unknown =
+      "invalid JSON: " + std::string(JsonErrorText(simdjson::INCOMPLETE_ARRAY_OR_OBJECT));
+  int depth = 0;
+  bool in_string = false;
+  for (std::size_t i = 0; i < input.size(); ++i) {
+    const char c = input[i];
+    if (in_string) {
+      i += c == '\\';  // an escaped character cannot end the string
+      in_string = c != '"';
+    } else if (c == '"') {
+      in_string = true;
+    } else if (c == '{' || c == '[') {
+      ++depth;
+    } else if ((c == '}' || c == ']') && --depth <= 0) {
+      const std::size_t rest = input.find_first_not_of(" \t\r\n", i + 1);
+      if (depth < 0 || rest == std::string_view::npos) return unknown;
+      return "invalid JSON at byte " + std::to_string(rest) +
+             ": trailing content after the top-level object";
+    }
+  }
+  if (depth == 0) return unknown;
+  return "invalid JSON: truncated JSON (the input ends inside " + std::to_string(depth) +
+         (depth == 1 ? " object or array)" : " objects or arrays)");
+}
+
 // Fills a message from an on-demand simdjson document, driven by the message's descriptor. Each
 // function returns false after recording the error; the callers on the way out add their path
 // segment, so the hot path never builds a path.
@@ -159,6 +187,10 @@ class Walker {
     return Fail(std::move(reason));
   }
   bool FailJson(simdjson::error_code error, std::string_view text = {}) {
+    if (error == simdjson::INCOMPLETE_ARRAY_OR_OBJECT && text.empty()) {
+      reason_ = UnclosedText(input_);
+      return false;
+    }
     std::string reason = "invalid JSON";
     const auto location = doc_.current_location();
     if (!location.error()) {

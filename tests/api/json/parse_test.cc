@@ -527,6 +527,14 @@ TEST(FastJsonErrors, NameTheFieldAndTheReason) {
       {"[1]", "the top level must be a JSON object (radalign.v1.FitRequest)"},
       {"", "invalid JSON: empty input"},
       {"{} {}", "invalid JSON at byte 3: trailing content after the top-level object"},
+      // simdjson reports these two at byte 0 as one error; the message tells which, and where.
+      {"{}x", "invalid JSON at byte 2: trailing content after the top-level object"},
+      {R"({"targetId": "}\"{"} x)",
+       "invalid JSON at byte 21: trailing content after the top-level object"},
+      {R"({"tracks": [)",
+       "invalid JSON: truncated JSON (the input ends inside 2 objects or arrays)"},
+      {R"({"nominal": 1)",
+       "invalid JSON: truncated JSON (the input ends inside 1 object or array)"},
   };
   for (const auto& [json, want] : cases) {
     const auto parsed = ParseJsonAs<v1::FitRequest>(json);
