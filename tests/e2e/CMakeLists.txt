@@ -15,7 +15,7 @@ set_tests_properties(e2e_test PROPERTIES TIMEOUT 300)
 # descriptor limits, accept back-off, idle gRPC connections, the memory of announced bodies.
 add_test(NAME http_protocol_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/http_protocol_test.py
-                 --server $<TARGET_FILE:radalign-server>)
+                 --server $<TARGET_FILE:radalign-server> --vectors ${RADALIGN_VECTORS_DIR})
 add_test(NAME connections_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/connections_test.py
                  --server $<TARGET_FILE:radalign-server>)

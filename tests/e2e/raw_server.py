@@ -1,13 +1,16 @@
-"""radalign-server started for the raw-socket tests (http_protocol_test, connections_test): free
-loopback ports, an optional descriptor limit, its stderr kept, its CPU time and memory readable."""
+"""radalign-server started for the raw-socket tests (http_protocol_test, connections_test,
+bad_input_test): free loopback ports, an optional descriptor limit, its stderr kept, its CPU time
+and memory readable; reading an answer off a raw socket within a deadline."""
 import os
 import re
 import resource
 import socket
 import subprocess
+import sys
 import tempfile
 import threading
 import time
+import unittest
 
 START_TIMEOUT_S = 30
 EXIT_TIMEOUT_S = 30
@@ -84,23 +87,28 @@ class RawServer:
         self.log_dir.cleanup()
 
 
+def receive_by(sock, end, deadline_s, got):
+    """One recv that returns by the monotonic time `end`: b"" for a close or a reset; past the
+    deadline an AssertionError that shows what came (`got`)."""
+    left = end - time.monotonic()
+    try:
+        if left <= 0:
+            raise socket.timeout
+        sock.settimeout(left)
+        return sock.recv(65536)
+    except ConnectionResetError:
+        return b""
+    except socket.timeout:
+        raise AssertionError(f"no answer within {deadline_s} s; got {got[:200]!r}") from None
+
+
 def read_head(sock, deadline_s=1.0):
     """The response's head (to its blank line) within the deadline: (status or None for a close,
     head bytes). A reset or a close before any byte is a close."""
-    sock.settimeout(deadline_s)
     end = time.monotonic() + deadline_s
     data = b""
     while b"\r\n\r\n" not in data:
-        left = end - time.monotonic()
-        if left <= 0:
-            raise AssertionError(f"no answer within {deadline_s} s; got {data[:200]!r}")
-        sock.settimeout(left)
-        try:
-            chunk = sock.recv(65536)
-        except ConnectionResetError:
-            chunk = b""
-        except socket.timeout:
-            raise AssertionError(f"no answer within {deadline_s} s; got {data[:200]!r}")
+        chunk = receive_by(sock, end, deadline_s, data)
         if not chunk:
             if data:
                 raise AssertionError(f"closed within the head: {data[:200]!r}")
@@ -108,6 +116,25 @@ def read_head(sock, deadline_s=1.0):
         data += chunk
     status = int(data.split(b" ", 2)[1])
     return status, data
+
+
+def read_response(sock, deadline_s=1.0):
+    """The whole response within the deadline: (status or None for a close, head, body). The
+    body is the Content-Length's bytes after the head (every answer of the server has one)."""
+    end = time.monotonic() + deadline_s
+    status, data = read_head(sock, deadline_s)
+    if status is None:
+        return None, b"", b""
+    head, _, body = data.partition(b"\r\n\r\n")
+    length = re.search(rb"(?im)^content-length: *(\d+)\r?$", head)
+    if not length:
+        raise AssertionError(f"no Content-Length in {head[:300]!r}")
+    while len(body) < int(length[1]):
+        chunk = receive_by(sock, end, deadline_s, data + body)
+        if not chunk:
+            raise AssertionError(f"closed within the body: {body[:200]!r}")
+        body += chunk
+    return status, head, body[:int(length[1])]
 
 
 def send_quietly(sock, data):
@@ -123,3 +150,13 @@ def healthz(server, deadline_s=1.0):
     with server.connect(deadline_s) as sock:
         sock.sendall(b"GET /healthz HTTP/1.1\r\nHost: t\r\nConnection: close\r\n\r\n")
         return read_head(sock, deadline_s)[0]
+
+
+def run_tests(server, argv):
+    """unittest.main over `argv` (the command line left to it), then the server stopped; exits 0
+    if every test passed."""
+    try:
+        program = unittest.main(argv=argv, exit=False)
+    finally:
+        server.stop()
+    sys.exit(0 if program.result.wasSuccessful() else 1)
