@@ -21,6 +21,15 @@ add_test(NAME connections_test
                  --server $<TARGET_FILE:radalign-server>)
 set_tests_properties(http_protocol_test connections_test PROPERTIES TIMEOUT 120)
 
+# Every row of docs/bad-input.md (issue 11, "Bad input") over the transports it applies to, against
+# one started server: the body, the samples, Simulate, binary protobuf; the HTTP framing rows are
+# http_protocol_test's, and this test checks that the document and both tables hold the same rows.
+add_test(NAME bad_input_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/bad_input_test.py
+                 --server $<TARGET_FILE:radalign-server> --vectors ${RADALIGN_VECTORS_DIR}
+                 --proto ${PROJECT_SOURCE_DIR}/proto --doc ${PROJECT_SOURCE_DIR}/docs/bad-input.md)
+set_tests_properties(bad_input_test PROPERTIES TIMEOUT 120)
+
 # The container (docker/): the manifests must agree with each other and the Dockerfile; the image is
 # built and run with podman and checked over both transports. Both exit 77 (skipped) when their tools
 # are missing. The container test takes minutes cold, so it starts first (COST) and runs beside the rest.
