@@ -65,42 +65,47 @@ std::string_view WireTypeName(google::protobuf::UnknownField::Type type) {
 // Binary protobuf keeps a field number that the schema does not have, or a field sent with
 // another wire type than its type's, as an unknown field and parses on; the JSON codec refuses an
 // unknown field. Refused here too, so that both transports read one request alike and no field
-// a client sent is dropped unseen.
-MaybeError CheckNoUnknownFields(const std::string& path, const google::protobuf::Message& message) {
+// a client sent is dropped unseen. The first one in `message` or inside it, as (its path below
+// `message`, the reason): the path is built on the way out, so that a request without one (a
+// million tracks, say) builds no strings.
+std::optional<std::pair<std::string, std::string>> FindUnknownField(
+    const google::protobuf::Message& message) {
   const google::protobuf::Reflection& reflection = *message.GetReflection();
+  const google::protobuf::Descriptor& descriptor = *message.GetDescriptor();
   const google::protobuf::UnknownFieldSet& unknown = reflection.GetUnknownFields(message);
   if (!unknown.empty()) {
     const google::protobuf::UnknownField& first = unknown.field(0);
     const std::string wire_type(WireTypeName(first.type()));
-    const auto* field = message.GetDescriptor()->FindFieldByNumber(first.number());
-    if (field != nullptr) {
-      return Invalid(Field(path, field->name()), "wire type " + wire_type +
-                                                     " does not match the field's type (" +
-                                                     field->type_name() + ")");
+    if (const auto* field = descriptor.FindFieldByNumber(first.number())) {
+      return std::pair(field->name(), "wire type " + wire_type +
+                                          " does not match the field's type (" +
+                                          field->type_name() + ")");
     }
-    return Invalid(Field(path, "#" + std::to_string(first.number())),
-                   "unknown field (binary protobuf, wire type " + wire_type + ")");
+    return std::pair("#" + std::to_string(first.number()),
+                     "unknown field (binary protobuf, wire type " + wire_type + ")");
   }
-  // By the descriptor, without a list of the set fields: a Track, which has no message fields,
-  // costs one look at its unknown fields.
-  const google::protobuf::Descriptor& descriptor = *message.GetDescriptor();
   for (int f = 0; f < descriptor.field_count(); ++f) {
     const google::protobuf::FieldDescriptor* field = descriptor.field(f);
     if (field->cpp_type() != google::protobuf::FieldDescriptor::CPPTYPE_MESSAGE) continue;
-    const std::string field_path = Field(path, field->name());
     if (!field->is_repeated()) {
-      if (reflection.HasField(message, field)) {
-        RADALIGN_RETURN_IF_ERROR(
-            CheckNoUnknownFields(field_path, reflection.GetMessage(message, field)));
+      if (!reflection.HasField(message, field)) continue;
+      if (auto found = FindUnknownField(reflection.GetMessage(message, field))) {
+        return std::pair(Field(field->name(), found->first), std::move(found->second));
       }
       continue;
     }
     for (int i = 0; i < reflection.FieldSize(message, field); ++i) {
-      RADALIGN_RETURN_IF_ERROR(
-          CheckNoUnknownFields(Indexed(field_path, static_cast<std::size_t>(i)),
-                               reflection.GetRepeatedMessage(message, field, i)));
+      if (auto found = FindUnknownField(reflection.GetRepeatedMessage(message, field, i))) {
+        return std::pair(Field(Indexed(field->name(), static_cast<std::size_t>(i)), found->first),
+                         std::move(found->second));
+      }
     }
   }
+  return std::nullopt;
+}
+
+MaybeError CheckNoUnknownFields(const google::protobuf::Message& message) {
+  if (auto found = FindUnknownField(message)) return Invalid(found->first, found->second);
   return std::nullopt;
 }
 
@@ -428,7 +433,7 @@ std::string internal::Num(double value) {
 }
 
 MaybeError internal::CheckFitRequestShape(const v1::FitRequest& request, const Limits& limits) {
-  RADALIGN_RETURN_IF_ERROR(CheckNoUnknownFields("", request));
+  RADALIGN_RETURN_IF_ERROR(CheckNoUnknownFields(request));
   RADALIGN_RETURN_IF_ERROR(CheckOrientation("nominal", request.nominal()));
   RADALIGN_RETURN_IF_ERROR(CheckFitOptions("options", request.options(), limits));
   if (request.tracks_size() == 0) return Invalid("tracks", "at least one track is required");
@@ -469,7 +474,7 @@ std::optional<Error> ValidateFitRequest(const v1::FitRequest& request, const Lim
 
 std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                                              const Limits& limits) {
-  RADALIGN_RETURN_IF_ERROR(CheckNoUnknownFields("", request));
+  RADALIGN_RETURN_IF_ERROR(CheckNoUnknownFields(request));
   RADALIGN_RETURN_IF_ERROR(CheckOrientation("nominal", request.nominal()));
   RADALIGN_RETURN_IF_ERROR(CheckBias("true_bias", request.true_bias()));
   RADALIGN_RETURN_IF_ERROR(CheckSimulateTargets(request, limits));
