@@ -2,6 +2,7 @@
 // stop at any poll gives kCancelled, and a pass over a long track is polled block by block.
 #include <gtest/gtest.h>
 
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -22,6 +23,14 @@ FitTrack LongTrack(const testing::FitCase& c, int copies) {
     }
   }
   return out;
+}
+
+// A stop_requested that never stops and counts its polls.
+std::function<bool()> CountingPolls(int* polls) {
+  return [polls] {
+    ++*polls;
+    return false;
+  };
 }
 
 struct Route {
@@ -65,10 +74,7 @@ TEST_F(FitInterruption, PollingChangesNothingAndAStopAtAnyPollCancels) {
 
     FitOptions counted = route.options;
     int polls = 0;
-    counted.stop_requested = [&polls] {
-      ++polls;
-      return false;
-    };
+    counted.stop_requested = CountingPolls(&polls);
     const StatusOr<FitSummary> polled = Fit(c_.nominal, tracks_, counted);
     ASSERT_TRUE(polled.ok()) << polled.status().message();
     EXPECT_EQ(polled->value, plain->value);
@@ -94,10 +100,7 @@ TEST_F(FitInterruption, PollingChangesNothingAndAStopAtAnyPollCancels) {
 TEST_F(FitInterruption, APassOverALongTrackIsPolledEveryBlockOfSamples) {
   FitOptions ml = Routes().back().options;
   int polls = 0;
-  ml.stop_requested = [&polls] {
-    ++polls;
-    return false;
-  };
+  ml.stop_requested = CountingPolls(&polls);
   const StatusOr<FitSummary> out = Fit(c_.nominal, tracks_, ml);
   ASSERT_TRUE(out.ok()) << out.status().message();
   ASSERT_GT(out->evaluations, 0);
