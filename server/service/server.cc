@@ -22,9 +22,7 @@ namespace {
 // of the drain time if that is shorter, before the drain ends.
 constexpr std::chrono::seconds kCancelGrace{2};
 
-int Workers(int workers) {
-  return workers > 0 ? workers : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-}
+int Workers(int workers) { return workers > 0 ? workers : UsableCores(); }
 
 AdmissionBudget Budget(const ServerOptions& options, const WorkerPool& pool) {
   return {.cpu_s = options.budget_cpu_s,

@@ -1,14 +1,21 @@
 #include "service/worker_pool.h"
 
+#include <sched.h>
+
 #include <algorithm>
 #include <utility>
 
 namespace radalign::service {
 
+int UsableCores() {
+  cpu_set_t set;
+  if (sched_getaffinity(0, sizeof set, &set) == 0) return std::max(1, CPU_COUNT(&set));
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
 WorkerPool::WorkerPool(int threads, std::size_t max_queued, int fit_reserved)
     : max_queued_(max_queued) {
-  if (threads <= 0) threads = static_cast<int>(std::thread::hardware_concurrency());
-  if (threads <= 0) threads = 1;
+  if (threads <= 0) threads = UsableCores();
   if (fit_reserved < 0) fit_reserved = threads >= 2 ? std::max(1, threads / 4) : 0;
   threads_count_ = threads;
   fit_reserved_ = std::min(fit_reserved, threads - 1);
@@ -23,9 +30,14 @@ bool WorkerPool::TrySubmit(std::function<void()> task, Lane lane,
   {
     std::lock_guard lock(mutex_);
     if (stopping_) return false;
-    const auto waiting =
-        std::count_if(queue_.begin(), queue_.end(), [](const Task& t) { return !t.gone(); });
-    if (static_cast<std::size_t>(waiting) >= max_queued_) return false;
+    std::size_t waiting = 0, waiting_studies = 0;
+    for (const Task& t : queue_) {
+      if (t.gone()) continue;
+      ++waiting;
+      if (t.lane == Lane::kStudy) ++waiting_studies;
+    }
+    if (waiting >= max_queued_) return false;
+    if (lane == Lane::kStudy && waiting_studies >= max_queued_studies()) return false;
     queue_.push_back({std::move(task), lane, cancelled});
   }
   wake_.notify_all();
@@ -50,6 +62,12 @@ bool WorkerPool::Shutdown(std::chrono::steady_clock::time_point until) {
   std::lock_guard lock(mutex_);
   threads_.clear();
   return true;
+}
+
+std::size_t WorkerPool::max_queued_studies() const {
+  const auto share = max_queued_ * static_cast<std::size_t>(study_threads()) /
+                     static_cast<std::size_t>(threads_count_);
+  return std::max<std::size_t>(1, share);
 }
 
 std::size_t WorkerPool::queued() const {

@@ -4,6 +4,7 @@
 #include <google/protobuf/util/json_util.h>
 #include <grpcpp/impl/codegen/proto_utils.h>
 #include <gtest/gtest.h>
+#include <sched.h>
 
 #include <cctype>
 #include <chrono>
@@ -639,6 +640,43 @@ TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
   release.set_value();
   pool.Shutdown();
   EXPECT_TRUE(second_study_ran.load());
+}
+
+// At twice the capacity, waiting studies filled the whole queue and half of the fits were refused
+// (BENCHMARKS.md "Soak"): they may hold only their lanes' share of it.
+TEST(WorkerPool, StudiesWaitInTheirShareOfTheQueueOnly) {
+  WorkerPool pool(2, 8, 1);  // one study lane of two: 4 of the 8 slots
+  ASSERT_EQ(pool.max_queued_studies(), 4u);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  ASSERT_TRUE(pool.TrySubmit(
+      [&] {
+        started.set_value();
+        released.wait();
+      },
+      Lane::kStudy));
+  started.get_future().wait();
+  std::atomic<int> ran{0};
+  for (int i = 0; i < 4; ++i) {
+    ASSERT_TRUE(pool.TrySubmit([&] { ++ran; }, Lane::kStudy)) << i;
+  }
+  EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }, Lane::kStudy));  // the studies' share is full
+  std::promise<void> fit_ran;
+  ASSERT_TRUE(pool.TrySubmit([&] { fit_ran.set_value(); }, Lane::kFit));
+  EXPECT_EQ(fit_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
+  release.set_value();
+  pool.Shutdown();
+  EXPECT_EQ(ran.load(), 4);
+  EXPECT_EQ(WorkerPool(1, 8, 0).max_queued_studies(), 8u);  // no fit lane: all of it
+  EXPECT_EQ(WorkerPool(4, 2, 3).max_queued_studies(), 1u);  // at least one
+}
+
+TEST(WorkerPool, DefaultsToTheCoresOfTheAffinityMask) {
+  cpu_set_t set;
+  ASSERT_EQ(sched_getaffinity(0, sizeof set, &set), 0);
+  EXPECT_EQ(UsableCores(), CPU_COUNT(&set));
+  EXPECT_EQ(WorkerPool(0, 1).threads(), CPU_COUNT(&set));
 }
 
 TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
