@@ -46,6 +46,7 @@ REPO = pathlib.Path(__file__).resolve().parent.parent
 ARCSEC_PER_RAD = 648000.0 / math.pi
 AGREE_ARCSEC = 0.01  # the shared vectors' tolerance for Nelder-Mead
 FIT_PATH = "/v1/alignment:fit"
+HTTP_ROUTES = {"Fit": FIT_PATH, "Simulate": "/v1/scenarios:simulate"}
 GRPC_FIT = "/radalign.v1.AlignmentService/Fit"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
 GENERATOR_TIMEOUT_S = 600  # a run that has not ended by then has hung
@@ -180,12 +181,13 @@ def handling_mean_us(before, after, transport):
     return seconds / count * 1e6 if count > 0 else float("nan")
 
 
-def answers_by_code(before, after, transport):
-    """{code: Fit answers with it during the run}, from the server's counters."""
+def answers_by_code(before, after, transport, method="Fit"):
+    """{code: answers of `method` (Fit, Simulate) with it during the run}, from the server's
+    counters."""
     if transport == "grpc":
-        name, want, label = "grpc_server_handled_total", ("grpc_method", "Fit"), "grpc_code"
+        name, want, label = "grpc_server_handled_total", ("grpc_method", method), "grpc_code"
     else:
-        name, want, label = "http_requests_total", ("route", FIT_PATH), "code"
+        name, want, label = "http_requests_total", ("route", HTTP_ROUTES[method]), "code"
     codes = {}
     for key, value in after.items():
         if key[0] == name and want in key[1]:
