@@ -190,7 +190,7 @@ class Record:
     def __init__(self):
         self.totals = {}  # "kind/transport/status" -> count
         self.sent_by = {}  # "kind/transport" -> count
-        self.admitted = []  # (loop time of the answer, latency in seconds) of every admitted one
+        self.admitted = []  # (loop time of the answer, latency in seconds, kind) of each admitted
         self.start_interval()
 
     def start_interval(self):
@@ -211,7 +211,7 @@ class Record:
         self.lateness.append(lateness_s)
         if status in ADMITTED:
             self.latencies[kind].append(latency_s)
-            self.admitted.append((when, latency_s))
+            self.admitted.append((when, latency_s, kind))
 
 
 def percentile(values, q):
@@ -232,7 +232,9 @@ def interval_stats(record):
     stats = {"sent": record.sent_in_interval, "answers": dict(record.statuses),
              "admitted": len(both),
              "p50_ms": ms(percentile(both, 50)), "p99_ms": ms(percentile(both, 99)),
+             "fit_p50_ms": ms(percentile(record.latencies["fit"], 50)),
              "fit_p99_ms": ms(percentile(record.latencies["fit"], 99)),
+             "simulate_p50_ms": ms(percentile(record.latencies["simulate"], 50)),
              "simulate_p99_ms": ms(percentile(record.latencies["simulate"], 99)),
              "lateness_p99_ms": ms(percentile(record.lateness, 99))}
     record.start_interval()
@@ -311,10 +313,15 @@ async def run_phase(client, load, interval_s, probe):
 def summary(record, series, since, until):
     """Admitted answers per second and their p50/p99 between two loop times (a closed loop's
     ramp and cut left out), with the generator's busiest interval."""
-    latencies = [lat for when, lat in record.admitted if since <= when <= until]
-    return {"admitted_per_s": len(latencies) / (until - since),
-            "p50_ms": ms(percentile(latencies, 50)), "p99_ms": ms(percentile(latencies, 99)),
-            "generator_cores_max": max((r["generator_cores"] for r in series), default=None)}
+    inside = [(lat, kind) for when, lat, kind in record.admitted if since <= when <= until]
+    figures = {"admitted_per_s": len(inside) / (until - since),
+               "generator_cores_max": max((r["generator_cores"] for r in series), default=None)}
+    for name, kinds in (("", ("fit", "simulate")), ("fit_", ("fit",)),
+                        ("simulate_", ("simulate",))):
+        latencies = [lat for lat, kind in inside if kind in kinds]
+        figures[f"{name}p50_ms"] = ms(percentile(latencies, 50))
+        figures[f"{name}p99_ms"] = ms(percentile(latencies, 99))
+    return figures
 
 
 def median(values):

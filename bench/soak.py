@@ -240,8 +240,8 @@ async def soak(server, mix, args):
     capacity, capacity_series = await capacity_phase(client, args, probe)
     await client.close()
     rate = args.rate or args.factor * capacity["admitted_per_s"]
-    log(f"capacity {capacity['admitted_per_s']:.1f} admitted/s (p50 {capacity['p50_ms']} ms, "
-        f"p99 {capacity['p99_ms']} ms); offering {rate:.1f}/s for {args.duration} s")
+    log(f"capacity {capacity['admitted_per_s']:.1f} admitted/s; offering {rate:.1f}/s for "
+        f"{args.duration} s")
     load.wait_idle(server["http"])
     before = load.scrape(server["http"])[1]
     client = new_client(server, mix, args)
@@ -312,8 +312,8 @@ def counts_problems(result):
 # --- output ------------------------------------------------------------------------------------
 
 CSV_COLUMNS = ("t_s", "interval_s", "rss_mb", "offered_per_s", "admitted_per_s", "p50_ms",
-               "p99_ms", "fit_p99_ms", "simulate_p99_ms", "lateness_p99_ms", "server_cores",
-               "generator_cores", "loadavg_1m", "answers")
+               "p99_ms", "fit_p50_ms", "fit_p99_ms", "simulate_p50_ms", "simulate_p99_ms",
+               "lateness_p99_ms", "server_cores", "generator_cores", "loadavg_1m", "answers")
 
 
 def write_csv(path, series):
@@ -323,6 +323,12 @@ def write_csv(path, series):
         for row in series:
             out.writerow([json.dumps(row["answers"], sort_keys=True) if c == "answers" else
                           "" if row.get(c) is None else f"{row[c]:.6g}" for c in CSV_COLUMNS])
+
+
+def soak_title(report):
+    return (f"radalign-server, {report['started']}: {report['rate']:.0f} requests/s offered, "
+            f"{report['rate'] / report['capacity']['admitted_per_s']:.2g}× the "
+            f"{report['capacity']['admitted_per_s']:.0f} admitted/s it took at saturation")
 
 
 def plot(path, series, deadline_s, warmup_s, title):
@@ -341,11 +347,11 @@ def plot(path, series, deadline_s, warmup_s, title):
     ax_rss.set_ylabel("server RSS, MB")
     ax_rss.set_ylim(bottom=0)
     ax_rss.legend(loc="lower right", fontsize=8)
-    for key, color, name in (("p99_ms", "C3", "p99, all admitted"),
-                             ("fit_p99_ms", "C2", "p99, Fit"),
-                             ("simulate_p99_ms", "C1", "p99, Simulate"),
-                             ("p50_ms", "0.5", "p50, all admitted")):
-        ax_p99.plot(t, [math.nan if r[key] is None else r[key] for r in series], "-", lw=1.0,
+    # p50 of both kinds together would flip between a Fit's and a Simulate's: one p99 a kind.
+    for key, color, width, name in (("p99_ms", "C3", 2.5, "p99, all admitted"),
+                                    ("simulate_p99_ms", "C1", 1.0, "p99, Simulate"),
+                                    ("fit_p99_ms", "C2", 1.0, "p99, Fit")):
+        ax_p99.plot(t, [math.nan if r[key] is None else r[key] for r in series], "-", lw=width,
                     color=color, label=name)
     ax_p99.axhline(deadline_s * 1000, color="k", ls="--", lw=0.8, label="deadline")
     ax_p99.set_yscale("log")
@@ -358,6 +364,10 @@ def plot(path, series, deadline_s, warmup_s, title):
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
     fig.savefig(path, dpi=80)
+
+
+def fmt_ms(value):
+    return "–" if value is None else load.fmt_us(value * 1000.0)
 
 
 def soak_markdown(report, warmup_s, duration_s):
@@ -377,15 +387,17 @@ def soak_markdown(report, warmup_s, duration_s):
         refused = sum(n for c, n in codes.items() if c in ml.REFUSED)
         other = {c: n for c, n in codes.items() if c not in ml.ADMITTED | ml.REFUSED}
         out.append(f"| {key} | {sum(codes.values())} | {ok} | {refused} | {other or 0} |")
-    out += ["", "| after warm-up | RSS, MB (min–max) | p50, ms | p99, ms | Fit p99, ms | "
-            "Simulate p99, ms | admitted/s | offered/s | server cores | generator cores "
-            "(max) | lateness p99 (max), ms | load 1 min |", "|---" * 12 + "|"]
+    out += ["", "Medians of the intervals' figures (min–max for RSS and the load):\n",
+            "| after warm-up | RSS, MB | p99 | Fit p50 | Fit p99 | Simulate p50 | "
+            "Simulate p99 | admitted/s | offered/s | server cores | generator cores "
+            "(max) | lateness p99 (max), ms | load 1 min |", "|---" * 13 + "|"]
     for name, rs in parts.items():
         def med(key):
-            return ml.median([r[key] for r in rs])
+            return ml.median([r.get(key) for r in rs])
         out.append(f"| {name} | {min(r['rss_mb'] for r in rs):.1f}–"
-                   f"{max(r['rss_mb'] for r in rs):.1f} | {med('p50_ms'):.1f} | "
-                   f"{med('p99_ms'):.0f} | {med('fit_p99_ms'):.1f} | {med('simulate_p99_ms'):.0f}"
+                   f"{max(r['rss_mb'] for r in rs):.1f} | {fmt_ms(med('p99_ms'))} | "
+                   f"{fmt_ms(med('fit_p50_ms'))} | {fmt_ms(med('fit_p99_ms'))} | "
+                   f"{fmt_ms(med('simulate_p50_ms'))} | {fmt_ms(med('simulate_p99_ms'))}"
                    f" | {med('admitted_per_s'):.1f} | {med('offered_per_s'):.1f} | "
                    f"{med('server_cores'):.2f} | {max(r['generator_cores'] for r in rs):.2f} | "
                    f"{max(r['lateness_p99_ms'] or 0 for r in rs):.1f} | "
@@ -427,17 +439,20 @@ def compare_scheduling(args, mix, workdir):
             cell.update(policy=policy, repeat=repeat, loadavg=loadavg())
             cells.append(cell)
             log(f"repeat {repeat} {policy}: {cell['saturation']['admitted_per_s']:.1f}/s "
-                f"saturated, p99 {cell['saturation']['p99_ms']:.1f} ms; at "
-                f"{fixed_rate:.1f}/s p50 {cell['fixed']['p50_ms']:.2f} ms p99 "
-                f"{cell['fixed']['p99_ms']:.1f} ms; load {cell['loadavg']}")
+                f"saturated; at {fixed_rate:.1f}/s Fit p50 {cell['fixed']['fit_p50_ms']:.2f} "
+                f"ms p99 {cell['fixed']['fit_p99_ms']:.1f} ms; load {cell['loadavg']}")
     return cells
 
 
 SCHEDULING_FIGURES = (("saturation", "admitted_per_s", "admitted/s at saturation"),
-                      ("saturation", "p50_ms", "p50 at saturation, ms"),
-                      ("saturation", "p99_ms", "p99 at saturation, ms"),
-                      ("fixed", "p50_ms", "p50 at the fixed rate, ms"),
-                      ("fixed", "p99_ms", "p99 at the fixed rate, ms"))
+                      ("saturation", "fit_p50_ms", "Fit p50 at saturation, ms"),
+                      ("saturation", "fit_p99_ms", "Fit p99 at saturation, ms"),
+                      ("saturation", "simulate_p50_ms", "Simulate p50 at saturation, ms"),
+                      ("saturation", "simulate_p99_ms", "Simulate p99 at saturation, ms"),
+                      ("fixed", "fit_p50_ms", "Fit p50 at the fixed rate, ms"),
+                      ("fixed", "fit_p99_ms", "Fit p99 at the fixed rate, ms"),
+                      ("fixed", "simulate_p50_ms", "Simulate p50 at the fixed rate, ms"),
+                      ("fixed", "simulate_p99_ms", "Simulate p99 at the fixed rate, ms"))
 
 
 def scheduling_markdown(cells):
@@ -487,6 +502,7 @@ def parse_args():
         help="cpu cgroup for this generator ('' for none)")
     add("--generator-shares", type=int, default=8192, help="its cpu.shares")
     add("--report", type=pathlib.Path, help="print the Markdown of a soak.json and exit")
+    add("--plot", type=pathlib.Path, help="with --report: draw its PNG again, here")
     add("--compare-scheduling", action="store_true")
     add("--repeats", type=int, default=3, help="with --compare-scheduling")
     add("--fixed-fraction", type=float, default=0.5, help="fixed rate / the first capacity")
@@ -528,9 +544,7 @@ def run_soak(args, mix, frame, workdir, report):
         result["rate"])
     write_csv(workdir / "soak.csv", result["series"])
     plot(workdir / "soak.png", result["series"], args.deadline_s, args.warmup_s,
-         f"radalign-server at {args.factor:g}× its capacity "
-         f"({result['capacity']['admitted_per_s']:.0f} admitted/s): "
-         f"{result['rate']:.0f} requests/s offered")
+         soak_title(report))
     print(soak_markdown(report, args.warmup_s, args.duration))
     return report["problems"]
 
@@ -543,6 +557,8 @@ def main():
             print(scheduling_markdown(report["cells"]))
         else:
             print(soak_markdown(report, args.warmup_s, args.duration))
+        if args.plot:
+            plot(args.plot, report["series"], args.deadline_s, args.warmup_s, soak_title(report))
         return 0
     if args.generator_cpus:
         os.sched_setaffinity(0, cpu_list(args.generator_cpus))  # before gRPC starts its threads
