@@ -92,12 +92,15 @@ class HttpPool:
         """The status as a string, or the name of the client-side failure."""
         if self.slots.locked():
             self.waited += 1
+        head = (f"POST {path} HTTP/1.1\r\nHost: {self.host}\r\n"
+                "Content-Type: application/json\r\n"
+                f"grpc-timeout: {max(1, int(timeout_s * 1000))}m\r\n"
+                f"Content-Length: {len(body)}\r\n\r\n").encode()
         async with self.slots:
-            reader, writer = await self._connection()
-            head = (f"POST {path} HTTP/1.1\r\nHost: {self.host}\r\n"
-                    "Content-Type: application/json\r\n"
-                    f"grpc-timeout: {max(1, int(timeout_s * 1000))}m\r\n"
-                    f"Content-Length: {len(body)}\r\n\r\n").encode()
+            try:
+                reader, writer = await self._connection()
+            except OSError as e:  # refused or out of descriptors: an answer, not a crash
+                return f"http_connect_{type(e).__name__}"
             try:
                 writer.write(head + body)
                 status, keep = await asyncio.wait_for(self._response(reader), timeout_s + 5)
