@@ -11,7 +11,7 @@ target_link_libraries(radalign_error PRIVATE radalign::warnings)
 
 add_subdirectory(json)
 
-add_library(radalign_api alignment_api.cc convert.cc cost.cc validation.cc)
+add_library(radalign_api alignment_api.cc convert.cc cost.cc validation.cc wire_check.cc)
 add_library(radalign::api ALIAS radalign_api)
 target_link_libraries(radalign_api
   PUBLIC radalign::error radalign::json radalign::proto
