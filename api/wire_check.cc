@@ -501,7 +501,8 @@ std::optional<Error> CheckWire(google::protobuf::io::ZeroCopyInputStream& bytes,
   Scanner scanner(in, scan);
   const std::optional<Fault> fault = scanner.Message(type, kMaxDepth);
   if (!fault) return std::nullopt;
-  if (fault->path.empty()) return InvalidArgument(fault->text);
+  // With no field to name, the message type says what the bytes were read as.
+  if (fault->path.empty()) return InvalidArgument(fault->text + ", reading a " + type.full_name());
   return InvalidArgument(fault->path + ": " + fault->text);
 }
 

@@ -8,6 +8,7 @@
 // message where the faulty item (a tag, a varint, a length, a string's bad byte) starts:
 //   "tracks[0].target_id: invalid binary protobuf at byte 7: invalid UTF-8"
 //   "monte_carlo_runs: varint 4294967297 at byte 1 does not fit a uint32"
+//   "invalid binary protobuf at byte 0: truncated tag, reading a radalign.v1.FitRequest"
 // A field the schema lacks, or a known field with another wire type, is skipped as protobuf
 // skips it, not refused: validation refuses it after the parse, with one answer for both.
 #pragma once

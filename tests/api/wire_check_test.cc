@@ -115,21 +115,22 @@ std::vector<Row> MalformedRows() {
   const std::string track_a = Delimited(2, Delimited(1, "a"));  // bytes 0-4
   return {
       {"truncated tag", kFit, "\xff\xff\xff\xff",
-       "invalid binary protobuf at byte 0: truncated tag"},
+       "invalid binary protobuf at byte 0: truncated tag, reading a radalign.v1.FitRequest"},
       {"truncated varint", kFit, Tag(4, kVarint) + "\x80",
        "include_residuals: invalid binary protobuf at byte 1: truncated varint"},
       {"varint over 10 bytes", kFit, Tag(4, kVarint) + std::string(10, '\x80') + '\0',
        "include_residuals: invalid binary protobuf at byte 1: varint over 10 bytes"},
       {"tag over 5 bytes", kFit, "\x80\x80\x80\x80\x80\x01",
-       "invalid binary protobuf at byte 0: tag over 5 bytes"},
+       "invalid binary protobuf at byte 0: tag over 5 bytes, reading a radalign.v1.FitRequest"},
       {"field number 0", kFit, std::string("\0\0", 2),
-       "invalid binary protobuf at byte 0: field number 0"},
+       "invalid binary protobuf at byte 0: field number 0, reading a radalign.v1.FitRequest"},
       {"wire type 6 on a known field", kFit, Tag(1, 6) + '\0',
        "nominal: invalid binary protobuf at byte 0: wire type 6 does not exist"},
       {"wire type 7 on an unknown field", kFit, Tag(99, 7),
        "#99: invalid binary protobuf at byte 0: wire type 7 does not exist"},
       {"end group unopened", kFit, Tag(1, kEndGroup),
-       "invalid binary protobuf at byte 0: end-group tag with no group open"},
+       "invalid binary protobuf at byte 0: end-group tag with no group open, reading a "
+       "radalign.v1.FitRequest"},
       {"end group unopened in tracks[0]", kFit, Delimited(2, Tag(1, kEndGroup)),
        "tracks[0]: invalid binary protobuf at byte 2: end-group tag with no group open"},
       {"group not closed", kFit, Tag(50, kStartGroup) + VarintField(1, 1),
@@ -205,7 +206,8 @@ std::vector<Row> WideVarintRows() {
       {"uint64 past 64 bits", kSimulate, Tag(8, kVarint) + std::string(9, '\xff') + '\x7f',
        "seed: varint at byte 1 does not fit 64 bits"},
       {"tag past 32 bits, read by protobuf as nominal's", kFit,
-       std::string("\x8a\x80\x80\x80\x10\0", 6), "tag at byte 0 does not fit 32 bits"},
+       std::string("\x8a\x80\x80\x80\x10\0", 6),
+       "tag at byte 0 does not fit 32 bits, reading a radalign.v1.FitRequest"},
   };
 }
 
