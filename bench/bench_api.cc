@@ -3,6 +3,10 @@
 // conversion back; and its parts), encode (FitResponse to JSON or binary). BENCHMARKS.md "Service
 // load" sets these beside the server's radalign_request_stage_seconds under load.
 //
+// api::CheckWire's two scans (api/wire_check.h) beside the binary parse: the one that every
+// parsed gRPC request gets (kWideVarints) and the one for bytes that protobuf refused
+// (kEveryFault), on the requests below and on 100,000 tracks of 3 samples.
+//
 // Requests: 1200 = the request of ../shared/vectors/fit_noisy_raw.json; 100000 = the paper's
 // scenario at 250 Hz over 100.004 s, run 0's fitRequest from api::Simulate (bench/make_requests.py
 // makes the same request through the CLI).
@@ -20,6 +24,7 @@
 
 #include "api/alignment_api.h"
 #include "api/json/json.h"
+#include "api/wire_check.h"
 #include "radalign/core/fit.h"
 #include "radalign/v1/alignment.pb.h"
 
@@ -126,6 +131,70 @@ void BM_DecodeBinary(benchmark::State& state) {  // what gRPC's deserializer doe
   Bytes(state, r.binary.size());
 }
 
+void BM_DecodeBinaryChecked(benchmark::State& state) {  // what the server's DecodeBinary does
+  const Request& r = Get(state.range(0));
+  for (auto _ : state) {
+    v1::FitRequest message;
+    benchmark::DoNotOptimize(message.ParseFromString(r.binary));
+    benchmark::DoNotOptimize(
+        api::CheckWire(r.binary, *v1::FitRequest::descriptor(), api::WireScan::kWideVarints));
+  }
+  Bytes(state, r.binary.size());
+}
+
+api::WireScan Scan(std::int64_t every_fault) {
+  return every_fault != 0 ? api::WireScan::kEveryFault : api::WireScan::kWideVarints;
+}
+
+void BM_CheckWire(benchmark::State& state) {
+  const Request& r = Get(state.range(0));
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(
+        api::CheckWire(r.binary, *v1::FitRequest::descriptor(), Scan(state.range(1))));
+  }
+  Bytes(state, r.binary.size());
+}
+
+// The most fields for the bytes: 100,000 tracks of 3 samples (values that need not fit).
+const std::string& ManyTracksBinary() {
+  static const std::string binary = [] {
+    v1::FitRequest request;
+    for (int i = 0; i < 100'000; ++i) {
+      v1::Track& track = *request.add_tracks();
+      track.set_target_id(std::to_string(i));
+      for (int k = 0; k < 3; ++k) {
+        for (auto* column :
+             {track.mutable_time_s(), track.mutable_range_m(), track.mutable_sin_phi_b(),
+              track.mutable_sin_phi_h(), track.mutable_ref_north_m(), track.mutable_ref_up_m(),
+              track.mutable_ref_east_m()}) {
+          column->Add(k);
+        }
+      }
+    }
+    request.mutable_options()->set_max_evaluations(100);
+    return request.SerializeAsString();
+  }();
+  return binary;
+}
+
+void BM_DecodeBinaryManyTracks(benchmark::State& state) {
+  const std::string& binary = ManyTracksBinary();
+  for (auto _ : state) {
+    v1::FitRequest message;
+    benchmark::DoNotOptimize(message.ParseFromString(binary));
+  }
+  Bytes(state, binary.size());
+}
+
+void BM_CheckWireManyTracks(benchmark::State& state) {
+  const std::string& binary = ManyTracksBinary();
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(
+        api::CheckWire(binary, *v1::FitRequest::descriptor(), Scan(state.range(0))));
+  }
+  Bytes(state, binary.size());
+}
+
 void BM_Validate(benchmark::State& state) {
   const Request& r = Get(state.range(0));
   for (auto _ : state) benchmark::DoNotOptimize(api::ValidateFitRequest(r.message));
@@ -176,6 +245,17 @@ void BM_EncodeBinary(benchmark::State& state) {
 BENCHMARK(BM_DecodeJson)->RADALIGN_SIZES;
 BENCHMARK(BM_DecodeJsonProtobuf)->RADALIGN_SIZES;
 BENCHMARK(BM_DecodeBinary)->RADALIGN_SIZES;
+BENCHMARK(BM_DecodeBinaryChecked)->RADALIGN_SIZES;
+BENCHMARK(BM_CheckWire)
+    ->ArgsProduct({{1200, 100000}, {0, 1}})
+    ->ArgNames({"samples", "every_fault"})
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_DecodeBinaryManyTracks)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_CheckWireManyTracks)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("every_fault")
+    ->Unit(benchmark::kMicrosecond);
 BENCHMARK(BM_Validate)->RADALIGN_SIZES;
 BENCHMARK(BM_ApiFit)->RADALIGN_SIZES;
 BENCHMARK(BM_CoreFit)->RADALIGN_SIZES;

@@ -7,6 +7,7 @@
 #include <utility>
 
 #include "api/json/json.h"
+#include "api/wire_check.h"
 
 namespace radalign::service {
 namespace {
@@ -18,13 +19,22 @@ std::optional<api::Error> DecodeBinary(const grpc::ByteBuffer& bytes, Request* m
   if (!bytes.Valid()) {
     return api::Error{api::ErrorCode::kCancelled, "request cancelled before its message arrived"};
   }
-  grpc::ByteBuffer copy(bytes);  // the reader consumes its buffer; slices are shared, not copied
+  const auto scan = [&bytes](api::WireScan what) -> std::optional<api::Error> {
+    grpc::ByteBuffer copy(bytes);  // the reader consumes its buffer; slices are shared, not copied
+    grpc::ProtoBufferReader reader(&copy);
+    if (!reader.status().ok()) return std::nullopt;
+    return api::CheckWire(reader, bytes.Length(), *Request::descriptor(), what);
+  };
+  grpc::ByteBuffer copy(bytes);
   grpc::ProtoBufferReader reader(&copy);
-  if (!reader.status().ok() || !message->ParseFromZeroCopyStream(&reader)) {
-    return api::InvalidArgument("request: not a valid " + message->GetTypeName() +
-                                " in binary protobuf");
+  if (reader.status().ok() && message->ParseFromZeroCopyStream(&reader)) {
+    // Protobuf has kept the low 32 bits of a wider varint without a word: refuse it instead.
+    return scan(api::WireScan::kWideVarints);
   }
-  return std::nullopt;
+  // Protobuf says only that it failed; the scan finds where and why.
+  if (auto fault = scan(api::WireScan::kEveryFault)) return fault;
+  return api::InvalidArgument("request: not a valid " + message->GetTypeName() +
+                              " in binary protobuf");
 }
 
 api::Result<grpc::ByteBuffer> EncodeBinary(const google::protobuf::Message& message) {
