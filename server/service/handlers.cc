@@ -28,10 +28,11 @@ std::optional<api::Error> DecodeBinary(const grpc::ByteBuffer& bytes, Request* m
   grpc::ByteBuffer copy(bytes);
   grpc::ProtoBufferReader reader(&copy);
   if (reader.status().ok() && message->ParseFromZeroCopyStream(&reader)) {
-    // Protobuf has kept the low 32 bits of a wider varint without a word: refuse it instead.
+    // Protobuf keeps the low 32 bits of a wider varint without a word; the scan refuses one.
     return scan(api::WireScan::kWideVarints);
   }
-  // Protobuf says only that it failed; the scan finds where and why.
+  // Protobuf says only that it failed; the scan finds where and why (it finds every fault that
+  // protobuf refuses: wire_check_test; the message below is for a reader that failed).
   if (auto fault = scan(api::WireScan::kEveryFault)) return fault;
   return api::InvalidArgument("request: not a valid " + message->GetTypeName() +
                               " in binary protobuf");
