@@ -9,31 +9,23 @@
 
 namespace radalign::service {
 
-void HttpServer::Impl::Serve(tcp::socket socket) { StartSession(std::move(socket)); }
-
 void HttpServer::Impl::StartSession(tcp::socket socket) {
   std::unique_lock lock(tls_mutex_);
   std::shared_ptr<ssl::context> tls = tls_;
   lock.unlock();
   if (tls == nullptr) {
-    return std::make_shared<Session<beast::tcp_stream>>(std::move(socket), this)->Run();
+    return std::make_shared<HttpSession<beast::tcp_stream>>(beast::tcp_stream(std::move(socket)),
+                                                            &host_)
+        ->Run();
   }
   using TlsStream = beast::ssl_stream<beast::tcp_stream>;
-  std::make_shared<Session<TlsStream>>(std::move(socket), this, std::move(tls))->Run();
+  std::make_shared<HttpSession<TlsStream>>(std::move(socket), &host_, std::move(tls))->Run();
 }
 
 void HttpServer::Impl::Start() {
   net::dispatch(acceptor_.strand(), [this] { acceptor_.Accept(); });
-  const int threads = std::max(1, options_.threads);
+  const int threads = std::max(1, host_.options_.threads);
   for (int i = 0; i < threads; ++i) threads_.emplace_back([this] { ioc_.run(); });
-}
-
-void HttpServer::Impl::BeginDrain() {
-  draining_.store(true);
-  std::lock_guard lock(sessions_mutex_);
-  for (auto& [raw, weak] : sessions_) {
-    if (auto session = weak.lock()) session->CloseIfIdle();
-  }
 }
 
 void HttpServer::Impl::Stop() {

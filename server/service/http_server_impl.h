@@ -1,5 +1,7 @@
-// The HTTP adapter's internals (http_server.h): the server's state (HttpServer::Impl) and what its
-// sessions share (http_session.h). Included through http_session.h by http_server.cc alone.
+// The HTTP adapter's internals (http_server.h): what its sessions share (SessionHost), what a
+// session does to the connection below HTTP (Connection), and the server's state
+// (HttpServer::Impl). Included through http_session.h by http_server.cc, and by the HTTP fuzz
+// harness (tests/fuzz/http_request_fuzz.cc), which runs a session over an in-memory stream.
 #pragma once
 
 #include <algorithm>
@@ -53,7 +55,7 @@ constexpr std::chrono::seconds kTlsShutdownTime{1};
 constexpr std::size_t kBodyReadBytes = 64 * 1024;
 constexpr int kClientClosedRequest = 499;  // nginx's status for the log and the metrics
 
-std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
+inline std::string_view View(beast::string_view text) { return {text.data(), text.size()}; }
 
 // RFC 9112's checks of a parsed header's framing and Host (CheckFraming).
 template <class Header>
@@ -91,39 +93,78 @@ struct Exchange {
   bool computed = false;
 };
 
-}  // namespace http_detail
+// What a session does to the connection below HTTP: timeouts, the socket's state, closing; one
+// specialisation per lowest layer. The server's sessions run on a TCP stream, plain or under TLS;
+// the fuzz harness gives its in-memory stream its own.
+template <class Layer>
+struct Connection;
 
-using namespace http_detail;  // NOLINT: this header serves http_server.cc alone
+template <>
+struct Connection<beast::tcp_stream> {
+  enum class Peek { kData, kNothing, kGone };
 
-class HttpServer::Impl {
+  static void ExpiresAfter(beast::tcp_stream& s, Clock::duration timeout) {
+    s.expires_after(timeout);
+  }
+  static void ExpiresNever(beast::tcp_stream& s) { s.expires_never(); }
+  // Ends a pending read or wait with operation_aborted.
+  static void Cancel(beast::tcp_stream& s) {
+    beast::error_code ec;
+    s.socket().cancel(ec);
+  }
+  // Bytes received and not read yet.
+  static std::size_t Available(beast::tcp_stream& s) {
+    beast::error_code ec;
+    return s.socket().available(ec);
+  }
+  template <class Handler>
+  static void AsyncWaitReadable(beast::tcp_stream& s, Handler&& handler) {
+    s.socket().async_wait(tcp::socket::wait_read, std::forward<Handler>(handler));
+  }
+  // After a wake-up: is there a byte to read, nothing (spurious), or has the peer gone?
+  static Peek PeekPeer(beast::tcp_stream& s) {
+    char byte = 0;
+    beast::error_code ec;
+    auto& socket = s.socket();
+    socket.non_blocking(true, ec);
+    const std::size_t n = socket.receive(net::buffer(&byte, 1), tcp::socket::message_peek, ec);
+    beast::error_code restore_ec;
+    socket.non_blocking(false, restore_ec);
+    if (ec == net::error::would_block) return Peek::kNothing;
+    return n == 0 || ec ? Peek::kGone : Peek::kData;
+  }
+  static void ShutdownSend(beast::tcp_stream& s) {
+    beast::error_code ec;
+    s.socket().shutdown(tcp::socket::shutdown_send, ec);
+  }
+  static void Close(beast::tcp_stream& s) {
+    ShutdownSend(s);
+    beast::error_code ec;
+    s.socket().close(ec);
+  }
+  // "address:port", or empty when unknown.
+  static std::string Peer(beast::tcp_stream& s) {
+    beast::error_code ec;
+    const auto peer = s.socket().remote_endpoint(ec);
+    if (ec) return {};
+    return peer.address().to_string() + ":" + std::to_string(peer.port());
+  }
+};
+
+// The registry's view of a session, whichever stream it runs on.
+class SessionBase {
  public:
-  Impl(const ServiceContext& context, const HttpOptions& options)
-      : context_(context),
-        options_(options),
-        acceptor_(ioc_, static_cast<std::size_t>(options.max_connections),
-                  {[this] { return Sessions(); },
-                   [this](tcp::socket socket) { Serve(std::move(socket)); }}) {}
+  virtual ~SessionBase() = default;
+  virtual void CloseIfIdle() = 0;
+};
 
-  // The registry's view of a session, whichever stream it runs on.
-  class SessionBase {
-   public:
-    virtual ~SessionBase() = default;
-    virtual void CloseIfIdle() = 0;
-  };
-  template <class Stream>
-  class Session;
-  void Serve(tcp::socket socket);
-
-  api::Result<int> Listen(const std::string& host, const std::string& port) {
-    return acceptor_.Listen(host, port);
-  }
-  void SetTls(std::shared_ptr<ssl::context> context) {
-    std::lock_guard lock(tls_mutex_);
-    tls_ = std::move(context);
-  }
-  void BeginDrain();
-  void Stop();
-  void Start();
+// What the sessions of one listener share: the service, the listener's options, the drain, the
+// registry of open sessions (the connection cap counts them, the drain closes the idle ones) and
+// the bytes of the bodies being received.
+class SessionHost {
+ public:
+  SessionHost(const ServiceContext& context, const HttpOptions& options)
+      : context_(context), options_(options) {}
 
   void Register(SessionBase* session, std::weak_ptr<SessionBase> weak) {
     std::lock_guard lock(sessions_mutex_);
@@ -143,23 +184,63 @@ class HttpServer::Impl {
     return false;
   }
   void ReleaseBodyBytes(std::uint64_t bytes) { body_bytes_.fetch_sub(bytes); }
+  // Every answer from now on closes its connection, and the idle connections are closed.
+  void BeginDrain() {
+    draining_.store(true);
+    std::lock_guard lock(sessions_mutex_);
+    for (auto& [raw, weak] : sessions_) {
+      if (auto session = weak.lock()) session->CloseIfIdle();
+    }
+  }
+  bool draining() const { return draining_.load(); }
 
   const ServiceContext& context_;
   const HttpOptions options_;
+
+ private:
   std::atomic<bool> draining_{false};
+  std::mutex sessions_mutex_;
+  std::unordered_map<SessionBase*, std::weak_ptr<SessionBase>> sessions_;
+  std::atomic<std::uint64_t> body_bytes_{0};  // HoldBodyBytes over all sessions
+};
+
+// One connection: http_session.h.
+template <class Stream>
+class HttpSession;
+
+}  // namespace http_detail
+
+using namespace http_detail;  // NOLINT: this header serves http_server.cc (and the fuzz harness)
+
+class HttpServer::Impl {
+ public:
+  Impl(const ServiceContext& context, const HttpOptions& options)
+      : host_(context, options),
+        acceptor_(ioc_, static_cast<std::size_t>(options.max_connections),
+                  {[this] { return host_.Sessions(); },
+                   [this](tcp::socket socket) { StartSession(std::move(socket)); }}) {}
+
+  api::Result<int> Listen(const std::string& host, const std::string& port) {
+    return acceptor_.Listen(host, port);
+  }
+  void SetTls(std::shared_ptr<ssl::context> context) {
+    std::lock_guard lock(tls_mutex_);
+    tls_ = std::move(context);
+  }
+  void BeginDrain() { host_.BeginDrain(); }
+  void Stop();
+  void Start();
 
  private:
   void StartSession(tcp::socket socket);
 
-  std::mutex sessions_mutex_;
-  std::unordered_map<SessionBase*, std::weak_ptr<SessionBase>> sessions_;
+  // Before ioc_: ~io_context destroys pending handlers, and with them the sessions, which
+  // unregister from it.
+  SessionHost host_;
   // Null without TLS. A connection keeps the context it started with; SetTls swaps in the next.
   std::mutex tls_mutex_;
   std::shared_ptr<ssl::context> tls_;
   std::vector<std::thread> threads_;
-  std::atomic<std::uint64_t> body_bytes_{0};  // HoldBodyBytes over all sessions
-  // Declared after what sessions touch on destruction: ~io_context destroys pending handlers,
-  // and with them the sessions.
   net::io_context ioc_;
   HttpAcceptor acceptor_;
 };

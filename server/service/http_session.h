@@ -1,43 +1,52 @@
 // One HTTP connection of the adapter (http_server.h), over a plain or a TLS stream: a header, the
-// body, the call on the worker pool, the answer, keep-alive. Included by http_server.cc alone.
+// body, the call on the worker pool, the answer, keep-alive. Included by http_server.cc, and by
+// the HTTP fuzz harness, which runs it over an in-memory stream.
 #pragma once
+
+#include <memory>
+#include <string>
+#include <type_traits>
 
 #include "service/http_server_impl.h"
 
-namespace radalign::service {
+namespace radalign::service::http_detail {
 
-// Stream: beast::tcp_stream, or beast::ssl_stream over one for HTTPS.
+// Stream: beast::tcp_stream, or beast::ssl_stream over one for HTTPS; any stream whose lowest
+// layer has a Connection.
 template <class Stream>
-class HttpServer::Impl::Session final : public SessionBase,
-                                        public std::enable_shared_from_this<Session<Stream>> {
-  static constexpr bool kTls = !std::is_same_v<Stream, beast::tcp_stream>;
+class HttpSession final : public SessionBase,
+                          public std::enable_shared_from_this<HttpSession<Stream>> {
+  using Layer = std::remove_reference_t<decltype(beast::get_lowest_layer(std::declval<Stream&>()))>;
+  using Conn = Connection<Layer>;
+  static constexpr bool kTls = !std::is_same_v<Stream, Layer>;  // a stream over a layer: TLS
 
  public:
-  // The server outlives its sessions: the worker pool is drained before the server stops, and
+  // The host outlives its sessions: the worker pool is drained before the server stops, and
   // stopping destroys the handlers that hold the rest.
   // (Each constructor is compiled only for the stream it fits.)
-  Session(tcp::socket&& socket, Impl* server)
-      : stream_(std::move(socket)), server_(server), body_timer_(stream_.get_executor()) {}
-  Session(tcp::socket&& socket, Impl* server, std::shared_ptr<ssl::context> tls)
+  HttpSession(Stream&& stream, SessionHost* host)
+      : stream_(std::move(stream)), host_(host), body_timer_(stream_.get_executor()) {}
+  HttpSession(tcp::socket&& socket, SessionHost* host, std::shared_ptr<ssl::context> tls)
       : tls_(std::move(tls)),
         stream_(std::move(socket), *tls_),
-        server_(server),
+        host_(host),
         body_timer_(stream_.get_executor()) {}
-  ~Session() override {
+  ~HttpSession() override {
     ReleaseBodyBytes();
-    server_->Unregister(this);
+    host_->Unregister(this);
   }
 
   void Run() {
-    server_->Register(this, this->weak_from_this());
+    host_->Register(this, this->weak_from_this());
     if constexpr (kTls) {
       // The handshake counts against the header's time, so a silent or plaintext peer is dropped.
-      layer().expires_after(options().header_timeout);
-      stream_.async_handshake(ssl::stream_base::server,
-                              beast::bind_front_handler(&Session::OnHandshake, shared_from_this()));
+      Conn::ExpiresAfter(layer(), options().header_timeout);
+      stream_.async_handshake(
+          ssl::stream_base::server,
+          beast::bind_front_handler(&HttpSession::OnHandshake, shared_from_this()));
     } else {
       net::dispatch(stream_.get_executor(),
-                    beast::bind_front_handler(&Session::ReadHeader, shared_from_this()));
+                    beast::bind_front_handler(&HttpSession::ReadHeader, shared_from_this()));
     }
   }
 
@@ -50,10 +59,10 @@ class HttpServer::Impl::Session final : public SessionBase,
   }
 
  private:
-  using std::enable_shared_from_this<Session<Stream>>::shared_from_this;
-  const ServiceContext& context() const { return server_->context_; }
-  const HttpOptions& options() const { return server_->options_; }
-  beast::tcp_stream& layer() { return beast::get_lowest_layer(stream_); }
+  using std::enable_shared_from_this<HttpSession<Stream>>::shared_from_this;
+  const ServiceContext& context() const { return host_->context_; }
+  const HttpOptions& options() const { return host_->options_; }
+  Layer& layer() { return beast::get_lowest_layer(stream_); }
 
   // A failed handshake (plaintext, an untrusted or missing client certificate) closes the
   // connection; TLS has already told the peer why.
@@ -67,9 +76,9 @@ class HttpServer::Impl::Session final : public SessionBase,
     parser_.emplace();
     parser_->header_limit(kHeaderLimitBytes);
     parser_->body_limit(options().body_limit_bytes);
-    layer().expires_after(options().header_timeout);
+    Conn::ExpiresAfter(layer(), options().header_timeout);
     http::async_read_header(stream_, buffer_, *parser_,
-                            beast::bind_front_handler(&Session::OnHeader, shared_from_this()));
+                            beast::bind_front_handler(&HttpSession::OnHeader, shared_from_this()));
   }
 
   void OnHeader(beast::error_code ec, std::size_t /*bytes*/) {
@@ -126,10 +135,10 @@ class HttpServer::Impl::Session final : public SessionBase,
     const auto expect = header[http::field::expect];
     if (beast::iequals(expect, beast::string_view("100-continue"))) {
       continue_.emplace(http::status::continue_, header.version());
-      layer().expires_after(options().read_timeout);
+      Conn::ExpiresAfter(layer(), options().read_timeout);
       return http::async_write(
           stream_, *continue_,
-          beast::bind_front_handler(&Session::OnContinueWritten, shared_from_this()));
+          beast::bind_front_handler(&HttpSession::OnContinueWritten, shared_from_this()));
     }
     ReadBody();
   }
@@ -142,14 +151,13 @@ class HttpServer::Impl::Session final : public SessionBase,
   // The read timeout is a timer of our own, not the stream's: the stream's closes the socket when
   // it fires, and then the 408 could never be written.
   void ReadBody() {
-    layer().expires_never();
+    Conn::ExpiresNever(layer());
     const unsigned generation = ++body_generation_;
     body_timer_.expires_after(options().read_timeout);
     body_timer_.async_wait([self = shared_from_this(), generation](beast::error_code ec) {
       if (ec || generation != self->body_generation_) return;
       self->body_timed_out_ = true;
-      beast::error_code ignored;
-      self->layer().socket().cancel(ignored);
+      Conn::Cancel(self->layer());
     });
     if (const auto length = ContentLength(*parser_); length && !parser_->chunked()) {
       // Straight from the socket into the body (beast's string_body would reserve the announced
@@ -177,8 +185,7 @@ class HttpServer::Impl::Session final : public SessionBase,
       return OnBody({});
     }
     if (body_received_ == body.size()) {
-      beast::error_code ec;
-      const std::size_t arrived = body_received_ + layer().socket().available(ec);
+      const std::size_t arrived = body_received_ + Conn::Available(layer());
       const std::size_t size =
           std::min(length, std::max({2 * body.size(), kBodyReadBytes, arrived}));
       const std::size_t padding = size == length ? api::kJsonPadding_bytes : 0;
@@ -209,12 +216,12 @@ class HttpServer::Impl::Session final : public SessionBase,
 
   // Counts this request's body buffer, now `bytes`, against the server's bound.
   bool HoldBodyBytes(std::size_t bytes) {
-    if (bytes > held_body_bytes_ && !server_->HoldBodyBytes(bytes - held_body_bytes_)) return false;
+    if (bytes > held_body_bytes_ && !host_->HoldBodyBytes(bytes - held_body_bytes_)) return false;
     held_body_bytes_ = std::max<std::uint64_t>(held_body_bytes_, bytes);
     return true;
   }
 
-  void ReleaseBodyBytes() { server_->ReleaseBodyBytes(std::exchange(held_body_bytes_, 0)); }
+  void ReleaseBodyBytes() { host_->ReleaseBodyBytes(std::exchange(held_body_bytes_, 0)); }
 
   void OnBody(beast::error_code ec) {
     ++body_generation_;
@@ -281,7 +288,7 @@ class HttpServer::Impl::Session final : public SessionBase,
     token_ = context().in_flight.Begin(deadline);
     auto token = token_;
     context().metrics.in_flight(Transport::kHttp).Increment();
-    layer().expires_never();
+    Conn::ExpiresNever(layer());
     const auto task = [self = shared_from_this(), token, body, method,
                        ticket = std::move(admitted.ticket)] {
       CallReport report;
@@ -329,23 +336,16 @@ class HttpServer::Impl::Session final : public SessionBase,
   // socket for the next parse.
   void WatchForHangUp() {
     watching_ = true;
-    layer().socket().async_wait(
-        tcp::socket::wait_read,
-        beast::bind_front_handler(&Session::OnReadable, shared_from_this()));
+    Conn::AsyncWaitReadable(
+        layer(), beast::bind_front_handler(&HttpSession::OnReadable, shared_from_this()));
   }
 
   void OnReadable(beast::error_code ec) {
     if (!watching_ || ec) return;  // the answer came first (cancelled wait)
-    char byte = 0;
-    beast::error_code peek_ec;
-    auto& socket = layer().socket();
-    socket.non_blocking(true, peek_ec);
-    const std::size_t n = socket.receive(net::buffer(&byte, 1), tcp::socket::message_peek, peek_ec);
-    beast::error_code restore_ec;
-    socket.non_blocking(false, restore_ec);
-    if (peek_ec == net::error::would_block) return WatchForHangUp();  // spurious wake-up
+    const auto peek = Conn::PeekPeer(layer());
+    if (peek == Conn::Peek::kNothing) return WatchForHangUp();  // spurious wake-up
     watching_ = false;
-    if (n == 0 || peek_ec) {
+    if (peek == Conn::Peek::kGone) {
       client_gone_ = true;
       if (token_) token_->Cancel();
       context().pool.Wake();
@@ -355,8 +355,7 @@ class HttpServer::Impl::Session final : public SessionBase,
   void StopWatching() {
     if (!watching_) return;
     watching_ = false;
-    beast::error_code ec;
-    layer().socket().cancel(ec);
+    Conn::Cancel(layer());
   }
 
   // The client closed the connection before its answer: log it as nginx does (499) and close.
@@ -397,7 +396,7 @@ class HttpServer::Impl::Session final : public SessionBase,
       response_.set(http::field::www_authenticate,
                     beast::string_view(kBearerChallenge.data(), kBearerChallenge.size()));
     challenge_ = false;
-    const bool keep_alive = keep_alive_ && !server_->draining_.load();
+    const bool keep_alive = keep_alive_ && !host_->draining();
     response_.keep_alive(keep_alive);
     if (exchange_.method == HttpMethod::kHead) {
       response_.content_length(body.size());
@@ -405,10 +404,10 @@ class HttpServer::Impl::Session final : public SessionBase,
       response_.body() = std::move(body);
       response_.prepare_payload();
     }
-    layer().expires_after(options().read_timeout);
+    Conn::ExpiresAfter(layer(), options().read_timeout);
     http::async_write(
         stream_, response_,
-        beast::bind_front_handler(&Session::OnWrite, shared_from_this(), !keep_alive));
+        beast::bind_front_handler(&HttpSession::OnWrite, shared_from_this(), !keep_alive));
   }
 
   void OnWrite(bool close, beast::error_code ec, std::size_t /*bytes*/) {
@@ -430,19 +429,18 @@ class HttpServer::Impl::Session final : public SessionBase,
   // read and drop what comes for a short while, then close.
   void Linger() {
     linger_ = false;
-    beast::error_code ec;
-    layer().socket().shutdown(tcp::socket::shutdown_send, ec);
-    layer().expires_after(kLingerTime);
+    Conn::ShutdownSend(layer());
+    Conn::ExpiresAfter(layer(), kLingerTime);
     discard_.resize(64 * 1024);
     stream_.async_read_some(net::buffer(discard_),
-                            beast::bind_front_handler(&Session::OnLinger, shared_from_this()));
+                            beast::bind_front_handler(&HttpSession::OnLinger, shared_from_this()));
   }
 
   void OnLinger(beast::error_code ec, std::size_t bytes) {
     lingered_bytes_ += bytes;
     if (ec || lingered_bytes_ > options().body_limit_bytes) return Close();
     stream_.async_read_some(net::buffer(discard_),
-                            beast::bind_front_handler(&Session::OnLinger, shared_from_this()));
+                            beast::bind_front_handler(&HttpSession::OnLinger, shared_from_this()));
   }
 
   void Log() {
@@ -466,9 +464,7 @@ class HttpServer::Impl::Session final : public SessionBase,
       line.Add("bytes_in", static_cast<long long>(exchange_.report.request_bytes))
           .Add("bytes_out", static_cast<long long>(exchange_.report.response_bytes));
     }
-    beast::error_code ec;
-    const auto peer = layer().socket().remote_endpoint(ec);
-    if (!ec) line.Add("peer", peer.address().to_string() + ":" + std::to_string(peer.port()));
+    if (const std::string peer = Conn::Peer(layer()); !peer.empty()) line.Add("peer", peer);
     if (!exchange_.error.empty()) line.Add("error", exchange_.error);
     context().log.Write(line);
   }
@@ -480,7 +476,7 @@ class HttpServer::Impl::Session final : public SessionBase,
     if constexpr (kTls) {
       if (!tls_closing_) {
         tls_closing_ = true;
-        layer().expires_after(kTlsShutdownTime);
+        Conn::ExpiresAfter(layer(), kTlsShutdownTime);
         return stream_.async_shutdown(
             [self = shared_from_this()](beast::error_code) { self->CloseSocket(); });
       }
@@ -490,14 +486,12 @@ class HttpServer::Impl::Session final : public SessionBase,
 
   void CloseSocket() {
     idle_ = false;
-    beast::error_code ec;
-    layer().socket().shutdown(tcp::socket::shutdown_send, ec);
-    layer().socket().close(ec);
+    Conn::Close(layer());
   }
 
   std::shared_ptr<ssl::context> tls_;  // before stream_, which holds a reference to it
   Stream stream_;
-  Impl* server_;
+  SessionHost* host_;
   net::steady_timer body_timer_;  // the read timeout of a body
   unsigned body_generation_ = 0;  // which body the timer's wait is for
   bool body_timed_out_ = false;
@@ -522,4 +516,4 @@ class HttpServer::Impl::Session final : public SessionBase,
   std::uint64_t lingered_bytes_ = 0;
 };
 
-}  // namespace radalign::service
+}  // namespace radalign::service::http_detail
