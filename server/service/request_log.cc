@@ -106,12 +106,12 @@ void AppendValue(std::string& out, std::string_view value) {
   out += '"';
 }
 
-void WriteLine(std::string text) {
+void WriteLine(std::string text, int fd = STDERR_FILENO) {
   text += '\n';
   const char* data = text.data();
   std::size_t left = text.size();
   while (left > 0) {
-    const ssize_t n = ::write(STDERR_FILENO, data, left);
+    const ssize_t n = ::write(fd, data, left);
     if (n <= 0) return;  // nowhere to report a failing stderr
     data += n;
     left -= static_cast<std::size_t>(n);
@@ -141,7 +141,7 @@ LogLine& LogLine::AddMs(std::string_view key, double seconds) {
 }
 
 void RequestLog::Write(const LogLine& line) const {
-  if (enabled_) WriteLine(line.text());
+  if (enabled_) WriteLine(line.text(), fd_);
 }
 
 void LogEvent(std::string_view level, std::string_view message) {

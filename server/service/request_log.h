@@ -23,15 +23,16 @@ class LogLine {
   std::string text_;
 };
 
-// Writes `line` and a newline to stderr when enabled.
+// Writes `line` and a newline to stderr (or `fd`) when enabled.
 class RequestLog {
  public:
-  explicit RequestLog(bool enabled) : enabled_(enabled) {}
+  explicit RequestLog(bool enabled, int fd = 2) : enabled_(enabled), fd_(fd) {}
   bool enabled() const { return enabled_; }
   void Write(const LogLine& line) const;
 
  private:
   bool enabled_;
+  int fd_;
 };
 
 // Writes one line to stderr with ts= and level= (start-up and shutdown messages).
