@@ -61,6 +61,7 @@ void RaiseDescriptorLimit() {
 }
 
 int Main(int argc, char** argv) {
+  radalign::service::RouteProtobufLog();
   KeepFreedMemory();
   RaiseDescriptorLimit();
   using radalign::service::ParsedCommandLine;

@@ -1,10 +1,14 @@
 #include "service/request_log.h"
 
+#include <google/protobuf/stubs/logging.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <string>
+#include <utility>
 
 namespace radalign::service {
 namespace {
@@ -149,5 +153,40 @@ void LogEvent(std::string_view level, std::string_view message) {
   line.Add("level", level).Add("msg", message);
   WriteLine(line.text());
 }
+
+std::int64_t LogRateLimit::Admit(std::chrono::steady_clock::time_point now) {
+  std::lock_guard lock(mutex_);
+  if (written_ == 0 || now - window_start_ >= window_) {
+    window_start_ = now;
+    written_ = 0;
+  }
+  if (written_ >= burst_) {
+    ++dropped_;
+    return -1;
+  }
+  ++written_;
+  return std::exchange(dropped_, 0);
+}
+
+namespace {
+
+void ProtobufLogLine(google::protobuf::LogLevel level, const char* filename, int line,
+                     const std::string& message) {
+  static LogRateLimit limit(kProtobufLogBurst, std::chrono::minutes(1));
+  const bool fatal = level == google::protobuf::LOGLEVEL_FATAL;
+  const std::int64_t dropped = limit.Admit(std::chrono::steady_clock::now());
+  if (dropped < 0 && !fatal) return;
+  constexpr std::string_view kLevels[] = {"info", "warning", "error", "fatal"};
+  LogLine text;
+  text.Add("level", kLevels[std::min<int>(level, 3)])
+      .Add("msg", "protobuf: " + message)
+      .Add("source", std::string(filename) + ":" + std::to_string(line));
+  if (dropped > 0) text.Add("suppressed", dropped);
+  WriteLine(text.text());
+}
+
+}  // namespace
+
+void RouteProtobufLog() { google::protobuf::SetLogHandler(&ProtobufLogLine); }
 
 }  // namespace radalign::service

@@ -6,6 +6,9 @@
 // is cut after 512 bytes of escaped text, with its length noted ("...(16384 bytes)").
 #pragma once
 
+#include <chrono>
+#include <cstdint>
+#include <mutex>
 #include <string>
 #include <string_view>
 
@@ -37,5 +40,31 @@ class RequestLog {
 
 // Writes one line to stderr with ts= and level= (start-up and shutdown messages).
 void LogEvent(std::string_view level, std::string_view message);
+
+// At most `burst` lines in a window of `window`, for a log that a client can make write: past
+// that, lines are counted and dropped until the window ends, and the next line written says how
+// many were.
+class LogRateLimit {
+ public:
+  LogRateLimit(int burst, std::chrono::steady_clock::duration window)
+      : burst_(burst), window_(window) {}
+  // -1: drop this line; else write it, with the number dropped since the last one written.
+  std::int64_t Admit(std::chrono::steady_clock::time_point now);
+
+ private:
+  const int burst_;
+  const std::chrono::steady_clock::duration window_;
+  std::mutex mutex_;
+  std::chrono::steady_clock::time_point window_start_{};
+  int written_ = 0;  // in this window
+  std::int64_t dropped_ = 0;
+};
+
+// Sends libprotobuf's own log through LogEvent's lines, escaped and limited to
+// kProtobufLogBurst lines a minute (its FATAL lines always): protobuf logs an ERROR for every
+// message with a string field that is not UTF-8 ("String field ... contains invalid UTF-8
+// data"), so a client could otherwise write to stderr at its own rate. Once, at start-up.
+inline constexpr int kProtobufLogBurst = 10;
+void RouteProtobufLog();
 
 }  // namespace radalign::service

@@ -40,3 +40,9 @@ add_test(NAME security_test
                  --server $<TARGET_FILE:radalign-server> --cli $<TARGET_FILE:radalign>
                  --vectors ${RADALIGN_VECTORS_DIR} --proto ${PROJECT_SOURCE_DIR}/proto)
 set_tests_properties(security_test PROPERTIES TIMEOUT 300)
+
+# libprotobuf's log (one line per message with a string that is not UTF-8) stays bounded on stderr.
+add_test(NAME protobuf_log_test
+         COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/protobuf_log_test.py
+                 --server $<TARGET_FILE:radalign-server>)
+set_tests_properties(protobuf_log_test PROPERTIES TIMEOUT 120)

@@ -9,3 +9,6 @@ radalign_add_test(hostile_input_test hostile_input_test.cc)
 target_link_libraries(hostile_input_test PRIVATE radalign::service)
 radalign_add_test(security_test security_test.cc)
 target_link_libraries(security_test PRIVATE radalign::service)
+# The rate limit of libprotobuf's log, which a client's bad strings would otherwise flood.
+radalign_add_test(log_rate_limit_test log_rate_limit_test.cc)
+target_link_libraries(log_rate_limit_test PRIVATE radalign::service)
