@@ -132,8 +132,9 @@ class HttpSession final : public SessionBase,
       return RespondError(ShuttingDown());
     }
     if (!has_body) return Dispatch();
+    // RFC 9110 10.1.1: an HTTP/1.0 client does not know 100 Continue; its expectation is ignored.
     const auto expect = header[http::field::expect];
-    if (beast::iequals(expect, beast::string_view("100-continue"))) {
+    if (header.version() >= 11 && beast::iequals(expect, beast::string_view("100-continue"))) {
       continue_.emplace(http::status::continue_, header.version());
       Conn::ExpiresAfter(layer(), options().read_timeout);
       return http::async_write(
