@@ -18,7 +18,7 @@
 // are a sequence of whole HTTP/1.1 responses, one per request in order (a 100 Continue before the
 // final one where the request asked for it), each a status the router gives, with the headers and
 // body that status promises; every complete request is answered unless an earlier answer closed
-// the connection, and nothing follows an answer that says it closes.
+// the connection, and nothing follows an answer that says it closes; libprotobuf logs nothing.
 #include <fcntl.h>
 
 #include <boost/beast/_experimental/test/stream.hpp>
@@ -29,6 +29,7 @@
 #include <string_view>
 #include <vector>
 
+#include "google/protobuf/stubs/logging.h"
 #include "google/protobuf/util/json_util.h"
 #include "google/rpc/status.pb.h"
 #include "request_oracle.h"
@@ -77,9 +78,17 @@ enum Settings : std::uint8_t {
   kFewBodyBytes = 1 << 7,     // 512 bytes of bodies in flight: 429 past them
 };
 
+// libprotobuf logs when it is handed a string that is not UTF-8 (an error message quoting a
+// client's bytes, say): it then drops those bytes from the answer, and logs once per request.
+void BreachOnProtobufLog(google::protobuf::LogLevel level, const char* /*file*/, int /*line*/,
+                         const std::string& message) {
+  if (level >= google::protobuf::LOGLEVEL_WARNING) Breach("libprotobuf logged", message);
+}
+
 // The service behind the session: small caps, so that one input runs in milliseconds.
 struct Service {
   Service() {
+    google::protobuf::SetLogHandler(&BreachOnProtobufLog);
     compute.limits = SmallLimits();
     compute.limits.max_request_cpu_s = 0.5;
     compute.limits.max_request_working_bytes = 64 << 20;
@@ -163,11 +172,13 @@ struct Sent {
   std::string path;
   unsigned version = 11;
   bool expects_continue = false;
+  bool complete = true;  // false: its header parsed, its body did not
 };
 
 struct SentRequests {
-  std::vector<Sent> complete;
-  bool more = false;  // bytes after the complete ones: a partial or malformed request
+  std::vector<Sent> requests;  // the complete ones, then one whose body is partial or malformed
+  std::size_t complete = 0;
+  bool more = false;  // bytes after the complete ones
 };
 
 // Parses `bytes` as pipelined requests, with the session's header limit.
@@ -178,15 +189,17 @@ SentRequests ParseSent(std::string_view bytes) {
     parser.header_limit(kHeaderLimitBytes);
     parser.body_limit(kNoBodyLimit);
     const std::size_t used = PutAll(parser, bytes);
-    if (!parser.is_done()) {
-      sent.more = true;
-      return sent;
+    sent.more = !parser.is_done();
+    if (parser.is_header_done()) {
+      const auto& request = parser.get();
+      const std::string_view target = View(request.target());
+      sent.requests.push_back({std::string(View(request.method_string())),
+                               std::string(target.substr(0, target.find('?'))), request.version(),
+                               beast::iequals(request[http::field::expect], "100-continue"),
+                               !sent.more});
     }
-    const auto& request = parser.get();
-    const std::string_view target = View(request.target());
-    sent.complete.push_back({std::string(View(request.method_string())),
-                             std::string(target.substr(0, target.find('?'))), request.version(),
-                             beast::iequals(request[http::field::expect], "100-continue")});
+    if (sent.more) return sent;
+    ++sent.complete;
     bytes.remove_prefix(used);
   }
   return sent;
@@ -273,7 +286,9 @@ void CheckFinal(const Sent* request, const http::response<http::string_body>& re
   const int status = static_cast<int>(reply.result_int());
   if (reply[http::field::server] != "radalign") Breach("HTTP reply", "without Server: radalign");
   if (status == 200) {
-    if (request == nullptr) Breach("HTTP 200", "to bytes that are not a complete request");
+    if (request == nullptr || !request->complete) {
+      Breach("HTTP 200", "to bytes that are not a complete request");
+    }
     return CheckSuccess(*request, reply);
   }
   if (request != nullptr && request->method == "HEAD") {
@@ -294,8 +309,8 @@ void CheckReplies(std::uint8_t settings, std::string_view input, std::string_vie
   bool closed = false;
   while (!output.empty()) {
     if (closed) Breach("HTTP replies", "bytes after a reply that closed the connection");
-    const Sent* request = answered < sent.complete.size() ? &sent.complete[answered] : nullptr;
-    if (request == nullptr && (!sent.more || answered > sent.complete.size())) {
+    const Sent* request = answered < sent.requests.size() ? &sent.requests[answered] : nullptr;
+    if (answered > sent.complete || (answered == sent.complete && !sent.more)) {
       Breach("HTTP replies", "more replies than requests");
     }
     http::response_parser<http::string_body> parser;
@@ -320,8 +335,8 @@ void CheckReplies(std::uint8_t settings, std::string_view input, std::string_vie
     closed = !reply.keep_alive();
     if (!closed && (settings & kDraining)) Breach("HTTP reply", "kept alive while draining");
   }
-  if (!closed && answered < sent.complete.size()) {
-    Breach("HTTP replies", std::to_string(sent.complete.size() - answered) +
+  if (!closed && answered < sent.complete) {
+    Breach("HTTP replies", std::to_string(sent.complete - answered) +
                                " complete request(s) left unanswered on an open connection");
   }
 }
