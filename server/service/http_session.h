@@ -272,7 +272,7 @@ class HttpSession final : public SessionBase,
       const auto parsed = ParseGrpcTimeout(View(timeout));
       if (!parsed) {
         return RespondError(api::InvalidArgument(
-            std::string(kGrpcTimeoutHeader) + ": '" + std::string(View(timeout)).substr(0, 32) +
+            std::string(kGrpcTimeoutHeader) + ": '" + EscapeClientText(View(timeout), 32) +
             "' is not a gRPC timeout (1 to 8 digits and a unit H, M, S, m, u or n)"));
       }
       deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(*parsed);

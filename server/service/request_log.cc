@@ -64,13 +64,12 @@ void AppendHexByte(std::string& out, unsigned char byte) {
   out += kHex[byte & 0xf];
 }
 
-// `value` as one logfmt value: control characters, quotes, backslashes and bytes that are not
-// UTF-8 escaped (\n, \", \xff), quoted when it needs it, cut at kMaxValueBytes of escaped text.
-void AppendValue(std::string& out, std::string_view value) {
+}  // namespace
+
+std::string EscapeClientText(std::string_view value, std::size_t max_bytes) {
   std::string escaped;
-  bool quote = value.empty();
   std::size_t i = 0;
-  for (; i < value.size() && escaped.size() < kMaxValueBytes;) {
+  for (; i < value.size() && escaped.size() < max_bytes;) {
     const char c = value[i];
     const std::size_t length = Utf8SequenceLength(value.substr(i));
     if (length > 1) {
@@ -79,7 +78,6 @@ void AppendValue(std::string& out, std::string_view value) {
       continue;
     }
     ++i;
-    if (c == ' ' || c == '=') quote = true;
     if (c == '"' || c == '\\') {
       escaped += '\\';
       escaped += c;
@@ -93,14 +91,20 @@ void AppendValue(std::string& out, std::string_view value) {
       AppendHexByte(escaped, static_cast<unsigned char>(c));
     } else {
       escaped += c;
-      continue;
     }
-    quote = true;
   }
-  if (i < value.size()) {
-    escaped += "...(" + std::to_string(value.size()) + " bytes)";
-    quote = true;
-  }
+  if (i < value.size()) escaped += "...(" + std::to_string(value.size()) + " bytes)";
+  return escaped;
+}
+
+namespace {
+
+// `value` as one logfmt value: escaped (EscapeClientText), and quoted when it is empty, has a
+// space or '=', or was escaped or cut.
+void AppendValue(std::string& out, std::string_view value) {
+  const std::string escaped = EscapeClientText(value, kMaxValueBytes);
+  const bool quote =
+      value.empty() || escaped != value || value.find_first_of(" =") != std::string_view::npos;
   if (!quote) {
     out += escaped;
     return;

@@ -14,6 +14,11 @@
 
 namespace radalign::service {
 
+// `value`, which a client sent, made printable for a log line or an error message: control
+// characters, quotes, backslashes and bytes that are not UTF-8 escaped (\n, \", \xff), cut once
+// the escaped text reaches `max_bytes`, with the length noted ("...(16384 bytes)").
+std::string EscapeClientText(std::string_view value, std::size_t max_bytes);
+
 class LogLine {
  public:
   LogLine();  // starts with ts=
