@@ -5,7 +5,7 @@
 # (tests/fuzz/corpus/HARNESS) in a scratch copy, with tests/fuzz/HARNESS.dict if there is one,
 # writes any crash to tests/fuzz/crashes/HARNESS/ (commit it: ctest -L fuzz replays it from then
 # on), and replaces the kept corpus with a minimal one (-merge=1 into an empty directory) that
-# covers what the kept corpus and the new inputs cover. Needs clang-14 and libfuzzer-14-dev
+# covers the edges the kept corpus and the new inputs cover. Needs clang-14 and libfuzzer-14-dev
 # (installed if missing, as root).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -41,7 +41,8 @@ status=0
 "$fuzzer" "$work" "${dict[@]}" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 \
   -max_len=65536 -print_final_stats=1 -artifact_prefix="$crashes/" || status=$?
 rm -rf "$merged" && mkdir -p "$merged"
-"$fuzzer" -merge=1 "$merged" "$kept" "$work" 2>&1 | tail -n 1
+# Edges only, not their hit counts: the same coverage in a few hundred files rather than ~550.
+"$fuzzer" -merge=1 -use_counters=0 "$merged" "$kept" "$work" 2>&1 | tail -n 1
 if [ -n "$(ls -A "$merged")" ]; then rm -rf "$kept" && mv "$merged" "$kept"; fi
 rmdir "$crashes" 2>/dev/null || true
 exit $status
