@@ -3,14 +3,8 @@
 #include <cctype>
 #include <string>
 
-#include "service/request_log.h"
-
 namespace radalign::service {
 namespace {
-
-// What a client sent, as an error message quotes it: escaped (bytes that are not UTF-8 would be
-// dropped from the JSON body, and libprotobuf would log each one) and cut.
-std::string Echo(std::string_view text) { return EscapeClientText(text, 256); }
 
 std::string_view Trim(std::string_view text) {
   while (!text.empty() && (text.front() == ' ' || text.front() == '\t')) text.remove_prefix(1);
@@ -68,12 +62,12 @@ std::optional<api::Error> CheckFraming(const RequestFraming& framing) {
     last = name;
   }
   if (chunked != 1 || !EqualsIgnoreCase(last, "chunked")) {
-    return MalformedHttp("Transfer-Encoding: '" + Echo(framing.transfer_encoding) +
+    return MalformedHttp("Transfer-Encoding: '" + std::string(framing.transfer_encoding) +
                          "' does not end in chunked once");
   }
   if (!unknown.empty()) {
     return api::Error{api::ErrorCode::kUnimplemented,
-                      "Transfer-Encoding: '" + Echo(unknown) +
+                      "Transfer-Encoding: '" + std::string(unknown) +
                           "' is not implemented; send the body chunked or with Content-Length"};
   }
   return std::nullopt;
@@ -91,8 +85,8 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
   const RouteSpec* spec = FindRoute(path);
   RouteDecision decision;
   if (spec == nullptr) {
-    decision.error =
-        api::Error{api::ErrorCode::kNotFound, "no route for " + Echo(method) + " " + Echo(path)};
+    decision.error = api::Error{api::ErrorCode::kNotFound,
+                                "no route for " + std::string(method) + " " + std::string(path)};
     return decision;
   }
   decision.route = spec->route;
@@ -100,8 +94,8 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
   if (!method_ok) {
     decision.allow = spec->post ? "POST" : "GET, HEAD";
     decision.error = api::Error{api::ErrorCode::kUnimplemented,
-                                Echo(path) + ": method " + Echo(method) + " not allowed; use " +
-                                    std::string(decision.allow),
+                                std::string(path) + ": method " + std::string(method) +
+                                    " not allowed; use " + std::string(decision.allow),
                                 api::HttpStatusHint::kMethodNotAllowed};
     return decision;
   }
@@ -109,8 +103,9 @@ RouteDecision RouteRequest(std::string_view method, std::string_view target,
   if (!IsJsonMediaType(content_type)) {
     decision.error = api::Error{
         api::ErrorCode::kInvalidArgument,
-        content_type.empty() ? std::string("content-type: missing; send application/json")
-                             : "content-type: '" + Echo(content_type) + "' is not application/json",
+        content_type.empty()
+            ? std::string("content-type: missing; send application/json")
+            : "content-type: '" + std::string(content_type) + "' is not application/json",
         api::HttpStatusHint::kUnsupportedMediaType};
     return decision;
   }
@@ -127,8 +122,8 @@ void ScreenRoute(std::string_view target, std::string_view authorization,
       (decision->route == HttpRoute::kMetrics && !policy.metrics_route)) {
     const std::string_view path = target.substr(0, target.find('?'));
     *decision = RouteDecision{};
-    decision->error =
-        api::Error{api::ErrorCode::kNotFound, "no route for " + Echo(path) + " on this listener"};
+    decision->error = api::Error{api::ErrorCode::kNotFound,
+                                 "no route for " + std::string(path) + " on this listener"};
     return;
   }
   if (policy.tokens == nullptr || !api_route) return;

@@ -272,7 +272,7 @@ class HttpSession final : public SessionBase,
       const auto parsed = ParseGrpcTimeout(View(timeout));
       if (!parsed) {
         return RespondError(api::InvalidArgument(
-            std::string(kGrpcTimeoutHeader) + ": '" + EscapeClientText(View(timeout), 32) +
+            std::string(kGrpcTimeoutHeader) + ": '" + std::string(View(timeout)).substr(0, 32) +
             "' is not a gRPC timeout (1 to 8 digits and a unit H, M, S, m, u or n)"));
       }
       deadline = Clock::now() + std::chrono::duration_cast<Clock::duration>(*parsed);
@@ -372,8 +372,11 @@ class HttpSession final : public SessionBase,
   // `allow`: the route's methods, sent with a 405.
   void RespondError(const api::Error& error, std::string_view allow = {}) {
     exchange_.code = GrpcCode(error.code);
-    exchange_.error = error.message;
-    HttpErrorReply reply = ToHttpReply(error, allow);
+    exchange_.error = error.message;  // the log escapes it
+    // A message quoting the client's bytes (a path, a content type) must reach it as UTF-8.
+    api::Error shown = error;
+    shown.message = ValidUtf8(error.message);
+    HttpErrorReply reply = ToHttpReply(shown, allow);
     allow_ = std::move(reply.allow);
     challenge_ = error.code == api::ErrorCode::kUnauthenticated;
     Respond(reply.status, kJson, std::move(reply.body));

@@ -64,12 +64,13 @@ void AppendHexByte(std::string& out, unsigned char byte) {
   out += kHex[byte & 0xf];
 }
 
-}  // namespace
-
-std::string EscapeClientText(std::string_view value, std::size_t max_bytes) {
+// `value` as one logfmt value: control characters, quotes, backslashes and bytes that are not
+// UTF-8 escaped (\n, \", \xff), quoted when it needs it, cut at kMaxValueBytes of escaped text.
+void AppendValue(std::string& out, std::string_view value) {
   std::string escaped;
+  bool quote = value.empty();
   std::size_t i = 0;
-  for (; i < value.size() && escaped.size() < max_bytes;) {
+  for (; i < value.size() && escaped.size() < kMaxValueBytes;) {
     const char c = value[i];
     const std::size_t length = Utf8SequenceLength(value.substr(i));
     if (length > 1) {
@@ -78,6 +79,7 @@ std::string EscapeClientText(std::string_view value, std::size_t max_bytes) {
       continue;
     }
     ++i;
+    if (c == ' ' || c == '=') quote = true;
     if (c == '"' || c == '\\') {
       escaped += '\\';
       escaped += c;
@@ -91,20 +93,14 @@ std::string EscapeClientText(std::string_view value, std::size_t max_bytes) {
       AppendHexByte(escaped, static_cast<unsigned char>(c));
     } else {
       escaped += c;
+      continue;
     }
+    quote = true;
   }
-  if (i < value.size()) escaped += "...(" + std::to_string(value.size()) + " bytes)";
-  return escaped;
-}
-
-namespace {
-
-// `value` as one logfmt value: escaped (EscapeClientText), and quoted when it is empty, has a
-// space or '=', or was escaped or cut.
-void AppendValue(std::string& out, std::string_view value) {
-  const std::string escaped = EscapeClientText(value, kMaxValueBytes);
-  const bool quote =
-      value.empty() || escaped != value || value.find_first_of(" =") != std::string_view::npos;
+  if (i < value.size()) {
+    escaped += "...(" + std::to_string(value.size()) + " bytes)";
+    quote = true;
+  }
   if (!quote) {
     out += escaped;
     return;
@@ -127,6 +123,21 @@ void WriteLine(std::string text, int fd = STDERR_FILENO) {
 }
 
 }  // namespace
+
+std::string ValidUtf8(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t length = Utf8SequenceLength(text.substr(i));
+    if (length == 0) {
+      AppendHexByte(out, static_cast<unsigned char>(text[i++]));
+      continue;
+    }
+    out.append(text, i, length);
+    i += length;
+  }
+  return out;
+}
 
 LogLine::LogLine() { text_ = "ts=" + Timestamp(); }
 

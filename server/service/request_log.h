@@ -14,10 +14,10 @@
 
 namespace radalign::service {
 
-// `value`, which a client sent, made printable for a log line or an error message: control
-// characters, quotes, backslashes and bytes that are not UTF-8 escaped (\n, \", \xff), cut once
-// the escaped text reaches `max_bytes`, with the length noted ("...(16384 bytes)").
-std::string EscapeClientText(std::string_view value, std::size_t max_bytes);
+// `text` with each byte that is not part of well-formed UTF-8 written as \xNN and the rest as it
+// is: for an answer that quotes a client's bytes and must be UTF-8 (protobuf's JSON printer would
+// drop those bytes, and log an error each time).
+std::string ValidUtf8(std::string_view text);
 
 class LogLine {
  public:
