@@ -1,10 +1,14 @@
 #include "service/request_log.h"
 
+#include <google/protobuf/stubs/logging.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <ctime>
+#include <string>
+#include <utility>
 
 namespace radalign::service {
 namespace {
@@ -106,12 +110,12 @@ void AppendValue(std::string& out, std::string_view value) {
   out += '"';
 }
 
-void WriteLine(std::string text) {
+void WriteLine(std::string text, int fd = STDERR_FILENO) {
   text += '\n';
   const char* data = text.data();
   std::size_t left = text.size();
   while (left > 0) {
-    const ssize_t n = ::write(STDERR_FILENO, data, left);
+    const ssize_t n = ::write(fd, data, left);
     if (n <= 0) return;  // nowhere to report a failing stderr
     data += n;
     left -= static_cast<std::size_t>(n);
@@ -119,6 +123,21 @@ void WriteLine(std::string text) {
 }
 
 }  // namespace
+
+std::string ValidUtf8(std::string_view text) {
+  std::string out;
+  out.reserve(text.size());
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t length = Utf8SequenceLength(text.substr(i));
+    if (length == 0) {
+      AppendHexByte(out, static_cast<unsigned char>(text[i++]));
+      continue;
+    }
+    out.append(text, i, length);
+    i += length;
+  }
+  return out;
+}
 
 LogLine::LogLine() { text_ = "ts=" + Timestamp(); }
 
@@ -141,7 +160,7 @@ LogLine& LogLine::AddMs(std::string_view key, double seconds) {
 }
 
 void RequestLog::Write(const LogLine& line) const {
-  if (enabled_) WriteLine(line.text());
+  if (enabled_) WriteLine(line.text(), fd_);
 }
 
 void LogEvent(std::string_view level, std::string_view message) {
@@ -149,5 +168,40 @@ void LogEvent(std::string_view level, std::string_view message) {
   line.Add("level", level).Add("msg", message);
   WriteLine(line.text());
 }
+
+std::int64_t LogRateLimit::Admit(std::chrono::steady_clock::time_point now) {
+  std::lock_guard lock(mutex_);
+  if (written_ == 0 || now - window_start_ >= window_) {
+    window_start_ = now;
+    written_ = 0;
+  }
+  if (written_ >= burst_) {
+    ++dropped_;
+    return -1;
+  }
+  ++written_;
+  return std::exchange(dropped_, 0);
+}
+
+namespace {
+
+void ProtobufLogLine(google::protobuf::LogLevel level, const char* filename, int line,
+                     const std::string& message) {
+  static LogRateLimit limit(kProtobufLogBurst, std::chrono::minutes(1));
+  const bool fatal = level == google::protobuf::LOGLEVEL_FATAL;
+  const std::int64_t dropped = limit.Admit(std::chrono::steady_clock::now());
+  if (dropped < 0 && !fatal) return;
+  constexpr std::string_view kLevels[] = {"info", "warning", "error", "fatal"};
+  LogLine text;
+  text.Add("level", kLevels[std::min<int>(level, 3)])
+      .Add("msg", "protobuf: " + message)
+      .Add("source", std::string(filename) + ":" + std::to_string(line));
+  if (dropped > 0) text.Add("suppressed", dropped);
+  WriteLine(text.text());
+}
+
+}  // namespace
+
+void RouteProtobufLog() { google::protobuf::SetLogHandler(&ProtobufLogLine); }
 
 }  // namespace radalign::service
