@@ -88,7 +88,7 @@ class InFlight {
   // True when none is left by `until`.
   bool WaitIdle(Clock::time_point until);
   void CancelAll();  // CancelForShutdown on every call
-  // Answers UNAVAILABLE every call whose work still runs and cannot be stopped (TakeAbandon);
+  // Answers UNAVAILABLE every call whose work still runs after its cancel (TakeAbandon);
   // how many.
   int AbandonRunning();
   std::size_t count() const;

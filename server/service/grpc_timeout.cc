@@ -1,6 +1,7 @@
 #include "service/grpc_timeout.h"
 
 #include <cstdint>
+#include <limits>
 
 namespace radalign::service {
 
@@ -11,24 +12,33 @@ std::optional<std::chrono::nanoseconds> ParseGrpcTimeout(std::string_view value)
     if (c < '0' || c > '9') return std::nullopt;
     count = count * 10 + (c - '0');
   }
-  using std::chrono::duration_cast;
-  using std::chrono::nanoseconds;
+  std::int64_t unit_ns = 0;
   switch (value.back()) {
     case 'H':
-      return duration_cast<nanoseconds>(std::chrono::hours(count));
+      unit_ns = 3'600'000'000'000;
+      break;
     case 'M':
-      return duration_cast<nanoseconds>(std::chrono::minutes(count));
+      unit_ns = 60'000'000'000;
+      break;
     case 'S':
-      return duration_cast<nanoseconds>(std::chrono::seconds(count));
+      unit_ns = 1'000'000'000;
+      break;
     case 'm':
-      return duration_cast<nanoseconds>(std::chrono::milliseconds(count));
+      unit_ns = 1'000'000;
+      break;
     case 'u':
-      return duration_cast<nanoseconds>(std::chrono::microseconds(count));
+      unit_ns = 1'000;
+      break;
     case 'n':
-      return nanoseconds(count);
+      unit_ns = 1;
+      break;
     default:
       return std::nullopt;
   }
+  // 99999999H is 11,400 years, past int64 nanoseconds: longer than kLongestGrpcTimeout is no
+  // bound at all, and is held there so that now + timeout cannot overflow.
+  if (count > kLongestGrpcTimeout.count() / unit_ns) return kLongestGrpcTimeout;
+  return std::chrono::nanoseconds(count * unit_ns);
 }
 
 }  // namespace radalign::service

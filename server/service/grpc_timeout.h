@@ -11,6 +11,10 @@ namespace radalign::service {
 
 inline constexpr std::string_view kGrpcTimeoutHeader = "grpc-timeout";
 
+// About a century: a timeout at least this long is this long (8 digits of hours would overflow a
+// deadline in nanoseconds).
+inline constexpr std::chrono::nanoseconds kLongestGrpcTimeout{100LL * 365 * 24 * 3'600'000'000'000};
+
 // The timeout, or std::nullopt when `value` is not in that format.
 std::optional<std::chrono::nanoseconds> ParseGrpcTimeout(std::string_view value);
 

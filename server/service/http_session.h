@@ -322,8 +322,8 @@ class HttpSession final : public SessionBase,
     WatchForHangUp();
   }
 
-  // The drain gave up on the work, which cannot be interrupted: UNAVAILABLE now, and the result
-  // is dropped when it comes.
+  // The drain gave up on work that has not stopped since its cancel: UNAVAILABLE now, and the
+  // result is dropped when it comes.
   void AnswerAbandoned() {
     context().metrics.in_flight(Transport::kHttp).Decrement();
     StopWatching();

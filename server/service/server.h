@@ -58,9 +58,10 @@ class Server {
   // Health NOT_SERVING and /readyz 503; gRPC refuses new calls, HTTP refuses new Fit and Simulate
   // requests (503) but still answers probes and scrapes; wait for the requests in flight, cancel
   // what remains shortly before `drain` ends (they answer UNAVAILABLE; a finished result is still
-  // delivered; a Fit, which cannot be interrupted, is answered UNAVAILABLE while it runs on),
-  // close both listeners, all within `drain`. False when such a Fit still runs at the end: the
-  // process should then exit at once (std::_Exit; the destructor would wait for it). Idempotent.
+  // delivered; work still running after its cancel, a Monte Carlo run, is answered UNAVAILABLE
+  // while it runs on), close both listeners, all within `drain`. False when such work still runs
+  // at the end: the process should then exit at once (std::_Exit; the destructor would wait for
+  // it). Idempotent.
   bool Shutdown(std::chrono::duration<double> drain);
 
  private:

@@ -751,6 +751,13 @@ TEST(GrpcTimeout, ParsesGrpcsFormatAndRefusesAnythingElse) {
   EXPECT_EQ(ParseGrpcTimeout("1H"), nanoseconds(3'600'000'000'000));
   EXPECT_EQ(ParseGrpcTimeout("7u"), nanoseconds(7'000));
   EXPECT_EQ(ParseGrpcTimeout("99999999n"), nanoseconds(99'999'999));
+  // Found by the HTTP fuzz harness: 8 digits of hours overflowed int64 nanoseconds (UBSan).
+  EXPECT_EQ(ParseGrpcTimeout("99999999H"), kLongestGrpcTimeout);
+  EXPECT_EQ(ParseGrpcTimeout("99999999M"), kLongestGrpcTimeout);
+  EXPECT_EQ(ParseGrpcTimeout("876000H"), kLongestGrpcTimeout);  // exactly the century
+  EXPECT_EQ(ParseGrpcTimeout("876001H"), kLongestGrpcTimeout);
+  EXPECT_EQ(ParseGrpcTimeout("875999H"), kLongestGrpcTimeout - std::chrono::hours(1));
+  EXPECT_EQ(ParseGrpcTimeout("99999999S"), nanoseconds(99'999'999'000'000'000));
   for (const char* bad : {"", "S", "5", "5s", "-5S", "5.0S", "123456789S", " 5S", "5S "}) {
     EXPECT_EQ(ParseGrpcTimeout(bad), std::nullopt) << bad;
   }
