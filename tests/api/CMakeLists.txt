@@ -1,3 +1,5 @@
+# Every test here carries the label api (ctest -L api; .ci/sanitize selects by it).
+set_property(DIRECTORY PROPERTY LABELS api)
 # The API layer (api/): validation, proto <-> core conversion, orchestration.
 radalign_add_test(api_test api_test.cc)
 target_link_libraries(api_test PRIVATE radalign::api)

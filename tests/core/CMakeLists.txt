@@ -1,3 +1,5 @@
+# Every test here carries the label core (ctest -L core; .ci/sanitize selects by it).
+set_property(DIRECTORY PROPERTY LABELS core)
 radalign_add_test(frames_test frames_test.cc)
 radalign_add_test(scenario_test scenario_test.cc)
 radalign_add_test(fit_test fit_test.cc)

@@ -1,3 +1,5 @@
+# Every test here carries the label e2e (ctest -L e2e; .ci/sanitize selects by it).
+set_property(DIRECTORY PROPERTY LABELS e2e)
 # The `radalign` command line, in-process and against missing servers.
 add_test(NAME cli_test
          COMMAND ${Python3_EXECUTABLE} ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.py

@@ -1,3 +1,5 @@
+# Every test here carries the label service (ctest -L service; .ci/sanitize selects by it).
+set_property(DIRECTORY PROPERTY LABELS service)
 # The service (server/service): adapters, router, error mapping, settings and metrics without a
 # socket, and one in-process server on free ports.
 radalign_add_test(service_test service_test.cc)
