@@ -48,6 +48,11 @@ if(RADALIGN_SANITIZE)
   add_compile_options(-fsanitize=${RADALIGN_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${RADALIGN_SANITIZE})
+  if(RADALIGN_SANITIZE STREQUAL "thread")
+    # gcc 12 warns that TSan does not model atomic_thread_fence, which Boost.Asio's headers use: a
+    # remark on the tool, not on our code, that RADALIGN_WERROR must not make an error.
+    add_compile_options(-Wno-tsan)
+  endif()
 
   # The programs whose tests .ci/sanitize runs under this sanitizer, as one target so that make
   # builds them side by side (`cmake --build --target a b c` builds one after the other). ASan +

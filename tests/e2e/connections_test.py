@@ -19,6 +19,7 @@ import grpc
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from raw_server import RawServer, healthz, read_head  # noqa: E402
+from slow_build import sanitizers  # noqa: E402
 
 ARGS = None
 ANSWER_WITHIN_S = 1.0
@@ -150,6 +151,10 @@ class ConnectionsTest(unittest.TestCase):
         raise_own_descriptor_limit(600)
         # A cap over the limit, so that accept itself fails with EMFILE.
         server = self.start("--max-http-connections", "1000", nofile=(128, 128))
+        if "ubsan" in sanitizers(server.proc.pid):
+            # Its vptr check probes memory through a pipe(), which fails at EMFILE, and so reports
+            # every virtual call made while the descriptors are used up.
+            self.skipTest("UBSan cannot check a process that has no free descriptor")
         flood = open_connections(server, 200)
         self.addCleanup(close_all, flood)
         self.assertTrue(wait_for(lambda: "backing off" in server.stderr(), 3), server.stderr())

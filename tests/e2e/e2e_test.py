@@ -31,6 +31,9 @@ import urllib.request
 import grpc
 from google.protobuf import descriptor_pb2, json_format
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from slow_build import TIME_SCALE, sanitizers  # noqa: E402
+
 ARGS = None  # the command line: binaries and directories
 PB = None  # the generated modules (generate_stubs)
 SERVER = None  # the server that every test class except ShutdownTest shares
@@ -44,9 +47,9 @@ GRPC_PROTO_DIR = "/usr/share/grpc-proto"  # Debian grpc-proto: health and reflec
 # Debian golang-github-gogo-googleapis-dev: google.rpc.Status and BadRequest (error details).
 GOOGLEAPIS_DIR = "/usr/share/gocode/src/github.com/gogo/googleapis"
 SERVICE = "radalign.v1.AlignmentService"
-START_TIMEOUT_S = 30  # to the "listening on" lines
-CALL_TIMEOUT_S = 60  # any one gRPC call or HTTP exchange
-EXIT_TIMEOUT_S = 60  # from SIGTERM to exit, drain included
+START_TIMEOUT_S = 30 * TIME_SCALE  # to the "listening on" lines
+CALL_TIMEOUT_S = 60 * TIME_SCALE  # any one gRPC call or HTTP exchange
+EXIT_TIMEOUT_S = 60 * TIME_SCALE  # from SIGTERM to exit, drain included
 PROMETHEUS_TIMEOUT_S = 60  # from start to the target being up with the counters
 BIAS_KEYS = ("epsilonRad", "tauRad", "betaARad")
 GRPC_CODE = {c.name: int(c.value[0]) for c in grpc.StatusCode}  # "INVALID_ARGUMENT" -> 3
@@ -848,7 +851,7 @@ class ShutdownTest(unittest.TestCase):
         return self.server
 
     def test_sigterm_during_a_long_simulate_drains_and_exits_0(self):
-        server = self.start()
+        server = self.start("--drain-timeout-s", str(20 * TIME_SCALE))  # 20: the default
         # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
         # within the drain deadline.
         request, over_grpc, over_http = self.simulate_in_flight(server, runs=200)
@@ -936,7 +939,7 @@ class ShutdownTest(unittest.TestCase):
             loader.join(CALL_TIMEOUT_S)
         self.assertEqual(code, 0, server.output())
         # Not a benchmark: the drain timeout bounds the exit, with a margin for the machine.
-        self.assertLess(exit_s, drain_s + 1.5, server.output())
+        self.assertLess(exit_s, drain_s + 1.5 * TIME_SCALE, server.output())
         with self.assertRaises(grpc.RpcError) as raised:
             over_grpc.result(timeout=CALL_TIMEOUT_S)
         self.assertEqual(raised.exception.code(), grpc.StatusCode.UNAVAILABLE)
@@ -986,7 +989,7 @@ class ShutdownTest(unittest.TestCase):
         server.proc.send_signal(signal.SIGTERM)
         code = server.proc.wait(EXIT_TIMEOUT_S)
         self.assertEqual(code, 0, server.output())
-        self.assertLess(time.monotonic() - start, drain_s + 1.5, server.output())
+        self.assertLess(time.monotonic() - start, drain_s + 1.5 * TIME_SCALE, server.output())
         # Answered before the connections closed, not cut off by the exit.
         with self.assertRaises(grpc.RpcError) as raised:
             over_grpc.result(timeout=CALL_TIMEOUT_S)
@@ -1163,6 +1166,8 @@ class OverloadTest(unittest.TestCase):
 
     def test_memory_is_handed_back_after_a_large_request(self):
         server = self.start("--workers", "1")
+        if "asan" in sanitizers(server.proc.pid):
+            self.skipTest("ASan's allocator holds freed memory in quarantine; glibc's is measured")
         fit_json = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
         for _ in range(3):  # the caches of ordinary requests (threads, parser) are in place
             self.assertEqual(curl(server.http_url + "/v1/alignment:fit", "POST",
