@@ -51,7 +51,11 @@ if(RADALIGN_SANITIZE)
   if(RADALIGN_SANITIZE STREQUAL "thread")
     # gcc 12 warns that TSan does not model atomic_thread_fence, which Boost.Asio's headers use: a
     # remark on the tool, not on our code, that RADALIGN_WERROR must not make an error.
-    add_compile_options(-Wno-tsan)
+    # Debian's libprotobuf, libgrpc and libabsl are built without TSan, and their headers change
+    # layouts under __SANITIZE_THREAD__ (protobuf's MapFieldBase gains two counters, so every map,
+    # google.protobuf.Struct's too, crashed): our objects must see the headers as those libraries
+    # did. libstdc++ is header code instrumented with ours, so it keeps its TSan mode.
+    add_compile_options(-Wno-tsan -U__SANITIZE_THREAD__ -D_GLIBCXX_TSAN=1)
   endif()
 
   # The programs whose tests .ci/sanitize runs under this sanitizer, as one target so that make
