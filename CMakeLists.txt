@@ -48,6 +48,34 @@ if(RADALIGN_SANITIZE)
   add_compile_options(-fsanitize=${RADALIGN_SANITIZE} -fno-omit-frame-pointer
                       -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${RADALIGN_SANITIZE})
+  if(RADALIGN_SANITIZE STREQUAL "thread")
+    # gcc 12 warns that TSan does not model atomic_thread_fence, which Boost.Asio's headers use: a
+    # remark on the tool, not on our code, that RADALIGN_WERROR must not make an error.
+    # Debian's libprotobuf, libgrpc and libabsl are built without TSan, and their headers change
+    # layouts under __SANITIZE_THREAD__ (protobuf's MapFieldBase gains two counters, so every map,
+    # google.protobuf.Struct's too, crashed): our objects must see the headers as those libraries
+    # did. libstdc++ is header code instrumented with ours, so it keeps its TSan mode.
+    add_compile_options(-Wno-tsan -U__SANITIZE_THREAD__ -D_GLIBCXX_TSAN=1)
+  endif()
+
+  # The programs whose tests .ci/sanitize runs under this sanitizer, as one target so that make
+  # builds them side by side (`cmake --build --target a b c` builds one after the other). ASan +
+  # UBSan: every test program but the Monte Carlo acceptance runs, and the server and CLI for the
+  # end-to-end tests; TSan: the service's tests.
+  if(RADALIGN_BUILD_TESTS)
+    add_custom_target(sanitizer_tests)
+    if(RADALIGN_SANITIZE STREQUAL "thread")
+      add_dependencies(sanitizer_tests service_test server_test hostile_input_test security_test)
+    else()
+      add_dependencies(sanitizer_tests
+        frames_test scenario_test fit_test fit_options_test crlb_test extended_fit_test
+        tracker_test monte_carlo_test cost_models_test
+        api_test cost_test json_number_reader_test json_parse_test json_print_test
+        json_thread_parser_test json_schema_coverage_test
+        service_test server_test hostile_input_test security_test
+        fuzz_replay_json_request fuzz_replay_proto_request radalign-server radalign)
+    endif()
+  endif()
 endif()
 
 add_subdirectory(core)
