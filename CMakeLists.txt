@@ -58,24 +58,6 @@ if(RADALIGN_SANITIZE)
     add_compile_options(-Wno-tsan -U__SANITIZE_THREAD__ -D_GLIBCXX_TSAN=1)
   endif()
 
-  # The programs whose tests .ci/sanitize runs under this sanitizer, as one target so that make
-  # builds them side by side (`cmake --build --target a b c` builds one after the other). ASan +
-  # UBSan: every test program but the Monte Carlo acceptance runs, and the server and CLI for the
-  # end-to-end tests; TSan: the service's tests.
-  if(RADALIGN_BUILD_TESTS)
-    add_custom_target(sanitizer_tests)
-    if(RADALIGN_SANITIZE STREQUAL "thread")
-      add_dependencies(sanitizer_tests service_test server_test hostile_input_test security_test)
-    else()
-      add_dependencies(sanitizer_tests
-        frames_test scenario_test fit_test fit_options_test crlb_test extended_fit_test
-        tracker_test monte_carlo_test cost_models_test
-        api_test cost_test json_number_reader_test json_parse_test json_print_test
-        json_thread_parser_test json_schema_coverage_test
-        service_test server_test hostile_input_test security_test
-        fuzz_replay_json_request fuzz_replay_proto_request radalign-server radalign)
-    endif()
-  endif()
 endif()
 
 add_subdirectory(core)
@@ -88,6 +70,23 @@ if(RADALIGN_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+  # The programs whose tests .ci/sanitize runs under a sanitizer, as one target so that make builds
+  # them side by side (`cmake --build --target a b c` builds one after the other), gathered as
+  # tests/ adds them (radalign_add_test, the fuzz replays). ASan + UBSan: every test program but the
+  # Monte Carlo acceptance runs, and the server and CLI for the end-to-end tests; TSan: the
+  # service's tests.
+  if(RADALIGN_SANITIZE)
+    add_custom_target(sanitizer_tests)
+    if(RADALIGN_SANITIZE STREQUAL "thread")
+      get_property(programs GLOBAL PROPERTY RADALIGN_SERVICE_TEST_PROGRAMS)
+      list(REMOVE_ITEM programs server_test)  # not run under TSan (.ci/sanitize says why)
+    else()
+      get_property(programs GLOBAL PROPERTY RADALIGN_TEST_PROGRAMS)
+      list(REMOVE_ITEM programs efficiency_test)
+      list(APPEND programs radalign-server radalign)
+    endif()
+    add_dependencies(sanitizer_tests ${programs})
+  endif()
 endif()
 if(RADALIGN_BUILD_BENCH)
   find_package(benchmark REQUIRED)

@@ -13,6 +13,11 @@ function(radalign_add_test name)
   target_link_libraries(${name} PRIVATE radalign::core protobuf::libprotobuf GTest::gtest_main
                                         radalign::warnings)
   target_compile_definitions(${name} PRIVATE RADALIGN_VECTORS_DIR="${RADALIGN_VECTORS_DIR}")
+  # For the target sanitizer_tests (CMakeLists.txt).
+  set_property(GLOBAL APPEND PROPERTY RADALIGN_TEST_PROGRAMS ${name})
+  if(CMAKE_CURRENT_SOURCE_DIR MATCHES "/tests/service$")
+    set_property(GLOBAL APPEND PROPERTY RADALIGN_SERVICE_TEST_PROGRAMS ${name})
+  endif()
   if(ARG_LABEL)
     gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${ARG_LABEL})
   else()
