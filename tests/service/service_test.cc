@@ -8,8 +8,10 @@
 
 #include <cctype>
 #include <chrono>
+#include <functional>
 #include <future>
 #include <map>
+#include <memory>
 #include <optional>
 #include <string>
 #include <thread>
@@ -596,22 +598,47 @@ TEST(InFlight, TheDrainAnswersOnlyDecodedCallsThatNobodyAnsweredYet) {
   EXPECT_EQ(in_flight.AbandonRunning(), 0);
 }
 
+// Holds one worker of `pool` busy on `lane` until Release() or its end; `then` runs on that worker
+// once released.
+class BusyWorker {
+ public:
+  explicit BusyWorker(WorkerPool& pool, Lane lane = Lane::kFit, std::function<void()> then = {}) {
+    auto started = std::make_shared<std::promise<void>>();
+    std::future<void> running = started->get_future();
+    accepted_ = pool.TrySubmit(
+        [started, released = released_, then = std::move(then)] {
+          started->set_value();
+          released.wait();
+          if (then) then();
+        },
+        lane);
+    if (accepted_) running.wait();
+  }
+  BusyWorker(const BusyWorker&) = delete;
+  BusyWorker& operator=(const BusyWorker&) = delete;
+  ~BusyWorker() { Release(); }
+  bool accepted() const { return accepted_; }
+  void Release() {
+    if (!released_once_) release_.set_value();
+    released_once_ = true;
+  }
+
+ private:
+  std::promise<void> release_;
+  std::shared_future<void> released_ = release_.get_future().share();
+  bool accepted_ = false;
+  bool released_once_ = false;
+};
+
 TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
   WorkerPool pool(1, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
   std::atomic<int> ran{0};
-  ASSERT_TRUE(pool.TrySubmit([&] {
-    started.set_value();
-    released.wait();
-    ++ran;
-  }));
-  started.get_future().wait();  // the worker is busy; the queue is empty
+  BusyWorker busy(pool, Lane::kFit, [&] { ++ran; });  // the worker is busy; the queue is empty
+  ASSERT_TRUE(busy.accepted());
   EXPECT_TRUE(pool.TrySubmit([&] { ++ran; }));
   EXPECT_EQ(pool.queued(), 1u);
   EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }));  // full
-  release.set_value();
+  busy.Release();
   pool.Shutdown();
   EXPECT_EQ(ran.load(), 2);
   EXPECT_FALSE(pool.TrySubmit([] {}));  // after shutdown
@@ -620,16 +647,8 @@ TEST(WorkerPool, RefusesBeyondTheQueueBoundAndRunsWhatItQueued) {
 TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
   WorkerPool pool(2, 8, 1);  // one worker kept for fits
   EXPECT_EQ(pool.study_threads(), 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> study_started;
-  ASSERT_TRUE(pool.TrySubmit(
-      [&] {
-        study_started.set_value();
-        released.wait();
-      },
-      Lane::kStudy));
-  study_started.get_future().wait();
+  BusyWorker study(pool, Lane::kStudy);
+  ASSERT_TRUE(study.accepted());
   std::atomic<bool> second_study_ran{false};
   ASSERT_TRUE(pool.TrySubmit([&] { second_study_ran = true; }, Lane::kStudy));
   // The second study waits for the study lane; a fit behind it runs on the reserved worker.
@@ -637,7 +656,7 @@ TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
   ASSERT_TRUE(pool.TrySubmit([&] { fit_ran.set_value(); }, Lane::kFit));
   EXPECT_EQ(fit_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
   EXPECT_FALSE(second_study_ran.load());
-  release.set_value();
+  study.Release();
   pool.Shutdown();
   EXPECT_TRUE(second_study_ran.load());
 }
@@ -647,16 +666,8 @@ TEST(WorkerPool, StudiesLeaveTheReservedWorkersToFits) {
 TEST(WorkerPool, StudiesWaitInTheirShareOfTheQueueOnly) {
   WorkerPool pool(2, 8, 1);  // one study lane of two: 4 of the 8 slots
   ASSERT_EQ(pool.max_queued_studies(), 4u);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
-  ASSERT_TRUE(pool.TrySubmit(
-      [&] {
-        started.set_value();
-        released.wait();
-      },
-      Lane::kStudy));
-  started.get_future().wait();
+  BusyWorker study(pool, Lane::kStudy);
+  ASSERT_TRUE(study.accepted());
   std::atomic<int> ran{0};
   for (int i = 0; i < 4; ++i) {
     ASSERT_TRUE(pool.TrySubmit([&] { ++ran; }, Lane::kStudy)) << i;
@@ -665,7 +676,7 @@ TEST(WorkerPool, StudiesWaitInTheirShareOfTheQueueOnly) {
   std::promise<void> fit_ran;
   ASSERT_TRUE(pool.TrySubmit([&] { fit_ran.set_value(); }, Lane::kFit));
   EXPECT_EQ(fit_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
-  release.set_value();
+  study.Release();
   pool.Shutdown();
   EXPECT_EQ(ran.load(), 4);
   EXPECT_EQ(WorkerPool(1, 8, 0).max_queued_studies(), 8u);  // no fit lane: all of it
@@ -681,37 +692,23 @@ TEST(WorkerPool, DefaultsToTheCoresOfTheAffinityMask) {
 
 TEST(WorkerPool, ACallerThatHasGoneFreesItsQueueSlot) {
   WorkerPool pool(1, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
-  ASSERT_TRUE(pool.TrySubmit([&] {
-    started.set_value();
-    released.wait();
-  }));
-  started.get_future().wait();
+  BusyWorker busy(pool);
+  ASSERT_TRUE(busy.accepted());
   std::atomic<bool> gone{false};
   std::atomic<int> ran{0};
   ASSERT_TRUE(pool.TrySubmit([&] { ++ran; }, Lane::kFit, &gone));
   EXPECT_FALSE(pool.TrySubmit([&] { ++ran; }));  // full
   gone = true;                                   // its caller hung up
   EXPECT_TRUE(pool.TrySubmit([&] { ++ran; }));
-  release.set_value();
+  busy.Release();
   pool.Shutdown();
   EXPECT_EQ(ran.load(), 2);  // the gone one still runs (it answers at once), and the new one
 }
 
 TEST(WorkerPool, AQueuedStudyWhoseCallerHasGoneRunsAtOnceWhenWoken) {
   WorkerPool pool(2, 8, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> study_started;
-  ASSERT_TRUE(pool.TrySubmit(
-      [&] {
-        study_started.set_value();
-        released.wait();
-      },
-      Lane::kStudy));
-  study_started.get_future().wait();
+  BusyWorker study(pool, Lane::kStudy);
+  ASSERT_TRUE(study.accepted());
   std::atomic<bool> gone{false};
   std::promise<void> gone_ran;
   ASSERT_TRUE(pool.TrySubmit([&] { gone_ran.set_value(); }, Lane::kStudy, &gone));
@@ -720,25 +717,18 @@ TEST(WorkerPool, AQueuedStudyWhoseCallerHasGoneRunsAtOnceWhenWoken) {
   gone = true;  // its caller hangs up; the transport tells the pool
   pool.Wake();
   EXPECT_EQ(gone_ran.get_future().wait_for(std::chrono::seconds(10)), std::future_status::ready);
-  release.set_value();
+  study.Release();
   pool.Shutdown();
 }
 
 TEST(WorkerPool, ShutdownGivesUpOnATaskThatOutlivesItsDeadline) {
   WorkerPool pool(1, 1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
   std::atomic<bool> finished{false};
-  ASSERT_TRUE(pool.TrySubmit([&] {
-    started.set_value();
-    released.wait();
-    finished = true;
-  }));
-  started.get_future().wait();
+  BusyWorker busy(pool, Lane::kFit, [&] { finished = true; });
+  ASSERT_TRUE(busy.accepted());
   EXPECT_FALSE(pool.Shutdown(Clock::now() + std::chrono::milliseconds(50)));
   EXPECT_FALSE(pool.TrySubmit([] {}));  // stopping
-  release.set_value();
+  busy.Release();
   EXPECT_TRUE(pool.Shutdown(Clock::now() + std::chrono::seconds(30)));
   EXPECT_TRUE(finished.load());
 }
