@@ -74,12 +74,14 @@ if(RADALIGN_BUILD_TESTS)
   # them side by side (`cmake --build --target a b c` builds one after the other), gathered as
   # tests/ adds them (radalign_add_test, the fuzz replays). ASan + UBSan: every test program but the
   # Monte Carlo acceptance runs, and the server and CLI for the end-to-end tests; TSan: the
-  # service's tests.
+  # service's tests and the HTTP harness's replay.
   if(RADALIGN_SANITIZE)
     add_custom_target(sanitizer_tests)
     if(RADALIGN_SANITIZE STREQUAL "thread")
       get_property(programs GLOBAL PROPERTY RADALIGN_SERVICE_TEST_PROGRAMS)
       list(REMOVE_ITEM programs server_test)  # not run under TSan (.ci/sanitize says why)
+      # The server's own HTTP session, its io thread and the worker pool, on the kept inputs.
+      list(APPEND programs fuzz_replay_http_request)
     else()
       get_property(programs GLOBAL PROPERTY RADALIGN_TEST_PROGRAMS)
       list(REMOVE_ITEM programs efficiency_test)
