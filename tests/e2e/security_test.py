@@ -170,6 +170,14 @@ def fit_request_json():
     return vector["request"]
 
 
+def write_request_file(directory, request_json):
+    """The request as the CLI reads it: DIRECTORY/request.json."""
+    path = os.path.join(directory, "request.json")
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(request_json, f)
+    return path
+
+
 def curl(url, *args, body=None, headers=(), timeout_s=CALL_TIMEOUT_S):
     """curl over TLS (trusting the test CA) by default: (exit status, status code, headers, body)."""
     with tempfile.TemporaryDirectory(prefix="radalign_security_curl_") as tmp:
@@ -310,9 +318,7 @@ class TlsAndTokensTest(unittest.TestCase):
 
     def test_the_cli_speaks_tls_with_a_token(self):
         with tempfile.TemporaryDirectory(prefix="radalign_security_cli_") as tmp:
-            request = os.path.join(tmp, "request.json")
-            with open(request, "w", encoding="utf-8") as f:
-                json.dump(self.request_json, f)
+            request = write_request_file(tmp, self.request_json)
             token_file = os.path.join(tmp, "token")
             with open(token_file, "w", encoding="utf-8") as f:
                 f.write(f"# mine\n{TOKENS[1]}\n")
@@ -417,9 +423,7 @@ class MutualTlsTest(unittest.TestCase):
 
     def test_the_cli_presents_its_certificate(self):
         with tempfile.TemporaryDirectory(prefix="radalign_security_cli_") as tmp:
-            request = os.path.join(tmp, "request.json")
-            with open(request, "w", encoding="utf-8") as f:
-                json.dump(self.request_json, f)
+            request = write_request_file(tmp, self.request_json)
             mine = ["--tls-ca", cert("ca.pem"), "--tls-cert", cert("client.pem"),
                     "--tls-key", cert("client.key")]
             for transport in (["--grpc", self.server.grpc_address], ["--http", self.https]):
