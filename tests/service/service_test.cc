@@ -454,18 +454,27 @@ TEST(Handlers, DeadlineStopsALongMonteCarlo) {
   EXPECT_TRUE(token.cancelled());
 }
 
+// `compute(token)` while another thread applies `stop` to the token 50 ms after the start.
+template <class Compute>
+auto StoppedAfter50Ms(Compute compute, void (*stop)(CallToken&)) {
+  CallToken token;
+  std::thread stopper([&token, stop] {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    stop(token);
+  });
+  auto out = compute(token);
+  stopper.join();
+  return out;
+}
+
 TEST(Handlers, CancelFromAnotherThreadStopsAMonteCarlo) {
   v1::SimulateRequest request;
   request.set_monte_carlo_runs(100'000);
   request.set_random_targets(4);
-  CallToken token;
-  std::thread canceller([&token] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    token.Cancel();
-  });
   CallReport report;
-  auto out = ComputeSimulate(request, token, Uncapped(), &report);
-  canceller.join();
+  auto out = StoppedAfter50Ms(
+      [&](CallToken& token) { return ComputeSimulate(request, token, Uncapped(), &report); },
+      [](CallToken& t) { t.Cancel(); });
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kCancelled) << out.error().message;
 }
@@ -473,14 +482,10 @@ TEST(Handlers, CancelFromAnotherThreadStopsAMonteCarlo) {
 TEST(Handlers, TheDrainStopsAMonteCarloWithUnavailable) {
   v1::SimulateRequest request;
   request.set_monte_carlo_runs(100'000);
-  CallToken token;
-  std::thread drain([&token] {
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-    token.CancelForShutdown();
-  });
   CallReport report;
-  auto out = ComputeSimulate(request, token, Uncapped(), &report);
-  drain.join();
+  auto out = StoppedAfter50Ms(
+      [&](CallToken& token) { return ComputeSimulate(request, token, Uncapped(), &report); },
+      [](CallToken& t) { t.CancelForShutdown(); });
   ASSERT_FALSE(out.ok());
   EXPECT_EQ(out.error().code, ErrorCode::kUnavailable) << out.error().message;
   EXPECT_EQ(ToHttpReply(out.error()).status, 503);
@@ -497,15 +502,9 @@ TEST(Handlers, ARunningFitIsStoppedByItsToken) {
     for (const v1::Track& track : one.tracks()) *request.add_tracks() = track;
   }
   const auto stopped_after_50_ms = [&request](void (*stop)(CallToken&)) {
-    CallToken token;
-    std::thread stopper([&token, stop] {
-      std::this_thread::sleep_for(std::chrono::milliseconds(50));
-      stop(token);
-    });
     CallReport report;
-    auto out = ComputeFit(request, token, Uncapped(), &report);
-    stopper.join();
-    return out;
+    return StoppedAfter50Ms(
+        [&](CallToken& token) { return ComputeFit(request, token, Uncapped(), &report); }, stop);
   };
   auto out = stopped_after_50_ms([](CallToken& t) { t.CancelForShutdown(); });
   ASSERT_FALSE(out.ok()) << "the fit took under 50 ms; make it larger";
