@@ -155,6 +155,15 @@ class Server:
         self.proc.stdout.close()
         self.log_dir.cleanup()
 
+    def stop_expecting_exit_0(self):
+        """SIGTERM; an exit other than 0 fails, with the server's output."""
+        try:
+            code = self.terminate()
+            if code != 0:
+                raise AssertionError(f"exit {code} after SIGTERM:\n{self.output()}")
+        finally:
+            self.close()
+
 
 def tls_channel(address, client=None, root="ca.pem"):
     """A gRPC channel over TLS, trusting `root`, with the client certificate `client` if given."""
@@ -220,12 +229,7 @@ class TlsAndTokensTest(unittest.TestCase):
     @classmethod
     def tearDownClass(cls):
         cls.channel.close()
-        try:
-            code = cls.server.terminate()
-            if code != 0:
-                raise AssertionError(f"exit {code} after SIGTERM:\n{cls.server.output()}")
-        finally:
-            cls.server.close()
+        cls.server.stop_expecting_exit_0()
 
     def grpc_fit(self, token):
         metadata = [] if token is None else [("authorization", f"Bearer {token}")]
@@ -387,12 +391,7 @@ class MutualTlsTest(unittest.TestCase):
 
     @classmethod
     def tearDownClass(cls):
-        try:
-            code = cls.server.terminate()
-            if code != 0:
-                raise AssertionError(f"exit {code} after SIGTERM:\n{cls.server.output()}")
-        finally:
-            cls.server.close()
+        cls.server.stop_expecting_exit_0()
 
     def test_grpc_needs_a_trusted_client_certificate(self):
         with tls_channel(self.server.grpc_address, client="client") as channel:
