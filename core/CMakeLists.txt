@@ -12,7 +12,8 @@ add_library(radalign_core
   src/monte_carlo.cc
   src/random.cc
   src/scenario.cc
-  src/tracker.cc)
+  src/tracker.cc
+  src/uncertainty.cc)
 add_library(radalign::core ALIAS radalign_core)
 target_include_directories(radalign_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_compile_features(radalign_core PUBLIC cxx_std_20)

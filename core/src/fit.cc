@@ -9,6 +9,7 @@
 #include "fit_routes.h"
 #include "interruption.h"
 #include "radalign/core/crlb.h"
+#include "uncertainty.h"
 
 namespace radalign::core {
 namespace {
@@ -23,6 +24,40 @@ Status MustBePositive(const char* field, int value) {
   return Status::InvalidArgument(std::string(field) + ": must be > 0");
 }
 
+Status CheckNoise(const char* field, const MeasurementNoise& n) {
+  for (const auto& [name, v] : {std::pair{"sigma_range_m", n.sigma_range_m},
+                                std::pair{"sigma_sin_phi_b", n.sigma_sin_phi_b},
+                                std::pair{"sigma_sin_phi_h", n.sigma_sin_phi_h}}) {
+    if (!(v > 0.0) || !std::isfinite(v)) {
+      return Status::InvalidArgument(std::string(field) + "." + name + ": must be > 0 and finite");
+    }
+  }
+  return Status::Ok();
+}
+
+bool Declared(SampleOrigin s) {
+  return s == SampleOrigin::kForwardFilter || s == SampleOrigin::kRtsSmoother;
+}
+
+Status CheckSampleOrigin(const FitOptions& o) {
+  if (o.smoother_noise) {
+    if (!Declared(o.samples)) {
+      return Status::InvalidArgument("smoother_noise: only with a declared smoother");
+    }
+    if (Status s = CheckNoise("smoother_noise", *o.smoother_noise); !s.ok()) return s;
+  }
+  if (Declared(o.samples) && o.noise) {
+    return Status::InvalidArgument(
+        "noise: maximum likelihood weights raw plots; with a declared smoother the raw noise is "
+        "smoother_noise");
+  }
+  const double q = o.smoother_process_noise_m2_per_s3;
+  if (!(q >= 0.0) || !std::isfinite(q)) {
+    return Status::InvalidArgument("smoother_process_noise_m2_per_s3: must be >= 0 and finite");
+  }
+  return Status::Ok();
+}
+
 Status CheckModel(const FitOptions& o) {
   if (StatusOr<std::vector<Parameter>> p = CanonicalParameters(o.parameters); !p.ok()) {
     return p.status();
@@ -35,16 +70,9 @@ Status CheckModel(const FitOptions& o) {
     return Status::InvalidArgument("loss_scale: non-finite");
   }
   if (o.noise) {
-    const MeasurementNoise& n = *o.noise;
-    for (const auto& [name, v] : {std::pair{"sigma_range_m", n.sigma_range_m},
-                                  std::pair{"sigma_sin_phi_b", n.sigma_sin_phi_b},
-                                  std::pair{"sigma_sin_phi_h", n.sigma_sin_phi_h}}) {
-      if (!(v > 0.0) || !std::isfinite(v)) {
-        return Status::InvalidArgument(std::string("noise.") + name + ": must be > 0 and finite");
-      }
-    }
+    if (Status s = CheckNoise("noise", *o.noise); !s.ok()) return s;
   }
-  return Status::Ok();
+  return CheckSampleOrigin(o);
 }
 
 Status CheckSolvers(const FitOptions& o) {
@@ -123,6 +151,44 @@ StatusOr<FitSummary> Interruptible(Route route) {
   }
 }
 
+// The declared smoother's stamps, before any work.
+template <class Track>
+Status CheckStamps(std::span<const Track> tracks, const FitOptions& options) {
+  if (!Declared(options.samples) || !options.smoother_noise) return Status::Ok();
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    const std::size_t n = internal::Samples(tracks[i]);
+    if (Status s = internal::CheckSmootherStamps(tracks[i].time_s, n, i); !s.ok()) return s;
+  }
+  return Status::Ok();
+}
+
+// The route's covariance holds for measurement space (the Fisher information); in position space
+// it assumed independent isotropic residuals, and is replaced (fit.h "Uncertainty").
+StatusOr<FitSummary> WithUncertainty(const Orientation& nominal, std::span<const FitTrack> rows,
+                                     const FitOptions& options, StatusOr<FitSummary> fit) {
+  if (!fit.ok()) return fit;
+  if (fit->measurement_space) {
+    fit->uncertainty = options.samples == SampleOrigin::kRaw ? UncertaintyMethod::kFisherInformation
+                                                             : UncertaintyMethod::kNone;
+    if (fit->uncertainty == UncertaintyMethod::kNone) internal::ApplyUncertainty({}, &fit.value());
+    return fit;
+  }
+  const internal::Columns cols(fit->parameters);
+  const internal::LossFunction loss{options.loss, fit->loss_scale};
+  return Interruptible([&]() -> StatusOr<FitSummary> {
+    internal::ApplyUncertainty(
+        internal::PositionSpaceUncertainty(nominal, rows, cols, fit->value, options, loss),
+        &fit.value());
+    return std::move(fit);
+  });
+}
+
+// Whether the uncertainty walks the samples (else it is known to be none without them).
+bool UncertaintyNeedsSamples(const FitOptions& options) {
+  return !options.noise && (options.samples == SampleOrigin::kRaw ||
+                            (Declared(options.samples) && options.smoother_noise.has_value()));
+}
+
 }  // namespace
 
 Status FitOptions::Validate() const {
@@ -143,20 +209,32 @@ bool FitOptions::IsPaperModel() const {
 StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrack> tracks,
                          const FitOptions& options) {
   if (Status s = options.Validate(); !s.ok()) return s;
+  if (Status s = CheckStamps(tracks, options); !s.ok()) return s;
   if (options.IsPaperModel()) {
-    return Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
+    return WithUncertainty(nominal, tracks, options, Interruptible([&] {
+                             return internal::FitPaperRoute(nominal, tracks, options);
+                           }));
   }
   const StatusOr<std::vector<Parameter>> parameters = CanonicalParameters(options.parameters);
-  return Interruptible([&] {
-    return internal::FitExtendedRoute(nominal, tracks, internal::Columns(*parameters), options);
-  });
+  return WithUncertainty(nominal, tracks, options, Interruptible([&] {
+                           return internal::FitExtendedRoute(
+                               nominal, tracks, internal::Columns(*parameters), options);
+                         }));
 }
 
 StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrackColumns> tracks,
                          const FitOptions& options) {
   if (Status s = options.Validate(); !s.ok()) return s;
   if (options.IsPaperModel()) {
-    return Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
+    if (Status s = CheckStamps(tracks, options); !s.ok()) return s;
+    StatusOr<FitSummary> fit =
+        Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
+    // Rows only when the uncertainty walks the samples: the paper's default request does not.
+    if (!fit.ok() || !UncertaintyNeedsSamples(options)) {
+      return WithUncertainty(nominal, {}, options, std::move(fit));
+    }
+    const std::vector<FitTrack> rows = Rows(tracks);
+    return WithUncertainty(nominal, rows, options, std::move(fit));
   }
   if (Status s = internal::CheckColumnLengths(tracks); !s.ok()) return s;
   const std::vector<FitTrack> rows = Rows(tracks);

@@ -8,6 +8,20 @@
 
 namespace radalign::core {
 
+std::string_view UncertaintyMethodName(UncertaintyMethod m) {
+  switch (m) {
+    case UncertaintyMethod::kFisherInformation:
+      return "FISHER_INFORMATION";
+    case UncertaintyMethod::kSandwich:
+      return "SANDWICH";
+    case UncertaintyMethod::kSmootherPropagation:
+      return "SMOOTHER_PROPAGATION";
+    case UncertaintyMethod::kNone:
+      break;
+  }
+  return "NONE";
+}
+
 std::string_view TerminationName(Termination t) {
   switch (t) {
     case Termination::kConvergedParameter:

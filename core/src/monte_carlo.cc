@@ -9,6 +9,7 @@
 #include "radalign/core/crlb.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/random.h"
+#include "uncertainty.h"
 
 namespace radalign::core {
 namespace {
@@ -85,9 +86,15 @@ FitTrack MakeFitTrack(std::size_t i, const SmoothedTrack& track, std::size_t fir
   return out;
 }
 
-struct RunOutcome {
-  // Per report time: estimate - true of every estimated parameter, zero for the others.
+// Per report time: estimate - true of every estimated parameter and the stddev its fit reported,
+// zero for the others (and for a fit that reports none).
+struct FitErrors {
   std::vector<FullBias> error;
+  std::vector<FullBias> stddev;
+};
+
+struct RunOutcome {
+  FitErrors fits;
   Status status;
 };
 
@@ -105,46 +112,57 @@ Status AtReportTime(double report_time_s, const Status& status) {
 
 // The paper's fit at each report time, from prefix sums (or, for the smoother, one reduction of
 // [0, T] each); only the three angles are estimated.
-StatusOr<std::vector<FullBias>> PaperFitErrors(const Scenario& scenario,
-                                               const MonteCarloOptions& options,
-                                               const std::vector<TargetSeries>& series,
-                                               const std::vector<TargetEstimate>& estimates) {
-  std::vector<FullBias> out;
+StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOptions& options,
+                                   const std::vector<TargetSeries>& series,
+                                   const std::vector<TargetEstimate>& estimates) {
+  FitErrors out;
   const Mat3 w_nominal = SiteToAntenna(scenario.nominal).transpose();
+  const internal::Columns angles(internal::PaperParameters());
   AlignmentReduction prefix;  // filtered and raw: grows with T
   std::vector<std::size_t> added(estimates.size(), 0);
   for (double report_time : options.report_times_s) {
     AlignmentReduction reduction;
+    std::vector<FitTrack> tracks;  // for the uncertainty, which walks the samples of [0, T]
     for (std::size_t i = 0; i < estimates.size(); ++i) {
       const TargetEstimate& e = estimates[i];
       const std::size_t count = CountUpTo(e.track.time_s, report_time);
+      if (count == 0) continue;
+      SmoothedTrack smoothed;
       if (options.source == TrackSource::kSmoothed) {
-        if (count == 0) continue;
-        const SmoothedTrack smoothed = Smooth(e.pass, count);
+        smoothed = Smooth(e.pass, count);
         AddToReduction(smoothed, e.first_measurement, series[i], 0, count, w_nominal, &reduction);
       } else {
         AddToReduction(e.track, e.first_measurement, series[i], added[i], count, w_nominal,
                        &prefix);
         added[i] = count;
       }
+      const SmoothedTrack& track = options.source == TrackSource::kSmoothed ? smoothed : e.track;
+      tracks.push_back(MakeFitTrack(i, track, e.first_measurement, series[i], count));
     }
     if (options.source != TrackSource::kSmoothed) reduction = prefix;
     StatusOr<FitSolution> fit = SolveReduced(scenario.nominal, reduction, options.fit);
     if (!fit.ok()) return AtReportTime(report_time, fit.status());
+    FullBias theta = FullBias::Zero();
+    theta.head<3>() = fit->bias;
     FullBias error = FullBias::Zero();
     error.head<3>() = fit->bias - scenario.true_bias;
-    out.push_back(error);
+    out.error.push_back(error);
+    FitSummary summary;
+    summary.parameters = internal::PaperParameters();
+    internal::ApplyUncertainty(internal::PositionSpaceUncertainty(scenario.nominal, tracks, angles,
+                                                                  theta, options.fit, {}),
+                               &summary);
+    out.stddev.push_back(summary.stddev);
   }
   return out;
 }
 
 // The extended fit at each report time. It has no prefix sums, so every report time walks its
 // samples.
-StatusOr<std::vector<FullBias>> ExtendedFitErrors(const Scenario& scenario,
-                                                  const MonteCarloOptions& options,
-                                                  const std::vector<TargetSeries>& series,
-                                                  const std::vector<TargetEstimate>& estimates) {
-  std::vector<FullBias> out;
+StatusOr<FitErrors> ExtendedFitErrors(const Scenario& scenario, const MonteCarloOptions& options,
+                                      const std::vector<TargetSeries>& series,
+                                      const std::vector<TargetEstimate>& estimates) {
+  FitErrors out;
   const FullBias truth = TrueFullBias(scenario);
   for (double report_time : options.report_times_s) {
     std::vector<FitTrack> tracks;
@@ -159,7 +177,8 @@ StatusOr<std::vector<FullBias>> ExtendedFitErrors(const Scenario& scenario,
     }
     StatusOr<FitSummary> fit = Fit(scenario.nominal, tracks, options.fit);
     if (!fit.ok()) return AtReportTime(report_time, fit.status());
-    out.push_back((fit->value - truth).cwiseProduct(EstimatedMask(fit->parameters)));
+    out.error.push_back((fit->value - truth).cwiseProduct(EstimatedMask(fit->parameters)));
+    out.stddev.push_back(fit->stddev);
   }
   return out;
 }
@@ -187,14 +206,14 @@ RunOutcome RunOnce(const Scenario& scenario, const MonteCarloOptions& options,
     estimates.push_back(std::move(e).value());
   }
 
-  StatusOr<std::vector<FullBias>> errors =
-      options.fit.ReportsExtended() ? ExtendedFitErrors(scenario, options, *series, estimates)
-                                    : PaperFitErrors(scenario, options, *series, estimates);
-  if (!errors.ok()) {
-    out.status = errors.status();
+  StatusOr<FitErrors> fits = options.fit.ReportsExtended()
+                                 ? ExtendedFitErrors(scenario, options, *series, estimates)
+                                 : PaperFitErrors(scenario, options, *series, estimates);
+  if (!fits.ok()) {
+    out.status = fits.status();
     return out;
   }
-  out.error = std::move(errors).value();
+  out.fits = std::move(fits).value();
 
   if (first != nullptr) {
     for (std::size_t i = 0; i < estimates.size(); ++i) {
@@ -308,27 +327,65 @@ std::vector<RunOutcome> RunAll(const Scenario& scenario, const MonteCarloOptions
   return outcomes;
 }
 
-// The mean and RMS error of each parameter at each report time, summed in run order: the same
-// result whatever the thread count.
+// 1 where |error| <= k stddev (a reported stddev only), else 0.
+FullBias Within(const FullBias& error, const FullBias& stddev, double k) {
+  return (stddev.array() > 0.0 && error.array().abs() <= k * stddev.array())
+      .cast<double>()
+      .matrix();
+}
+
+// The mean and RMS error of each parameter at each report time, and the reported stddev's mean
+// and coverage, summed in run order: the same result whatever the thread count.
 void AddStatistics(const std::vector<RunOutcome>& outcomes, MonteCarloResult* result) {
   const double runs = static_cast<double>(outcomes.size());
   for (std::size_t r = 0; r < result->rms_vs_time.size(); ++r) {
-    FullBias sum = FullBias::Zero(), sum_squares = FullBias::Zero();
+    FullBias sum = FullBias::Zero(), sum_squares = FullBias::Zero(), sum_stddev = FullBias::Zero();
+    FullBias within_1 = FullBias::Zero(), within_2 = FullBias::Zero();
     for (const RunOutcome& o : outcomes) {
-      sum += o.error[r];
-      sum_squares += o.error[r].cwiseProduct(o.error[r]);
+      const FullBias& error = o.fits.error[r];
+      const FullBias& stddev = o.fits.stddev[r];
+      sum += error;
+      sum_squares += error.cwiseProduct(error);
+      sum_stddev += stddev;
+      within_1 += Within(error, stddev, 1.0);
+      within_2 += Within(error, stddev, 2.0);
     }
     const FullBias mean = sum / runs;
     const FullBias rms = (sum_squares / runs).cwiseSqrt();
+    const FullBias mean_stddev = sum_stddev / runs;
     RmsPoint& point = result->rms_vs_time[r];
     point.mean_error = mean.head<3>();
     point.rms_error = rms.head<3>();
+    point.mean_reported_stddev = mean_stddev.head<3>();
+    point.coverage_1sigma = within_1.head<3>() / runs;
+    point.coverage_2sigma = within_2.head<3>() / runs;
     for (ParameterStatistics& p : point.parameters) {
-      p.mean_error = mean[Index(p.parameter)];
-      p.rms_error = rms[Index(p.parameter)];
+      const int i = Index(p.parameter);
+      p.mean_error = mean[i];
+      p.rms_error = rms[i];
       p.efficiency = p.crlb_stddev / p.rms_error;
+      p.mean_reported_stddev = mean_stddev[i];
+      p.coverage_1sigma = within_1[i] / runs;
+      p.coverage_2sigma = within_2[i] / runs;
     }
   }
+}
+
+// The runs declare how their tracks were made (MonteCarloOptions::fit).
+FitOptions DeclaredFit(const MonteCarloOptions& options, const TrackerOptions& tracker) {
+  FitOptions fit = options.fit;
+  fit.smoother_noise.reset();
+  if (options.source == TrackSource::kRaw) {
+    fit.samples = SampleOrigin::kRaw;
+  } else if (fit.noise) {
+    fit.samples = SampleOrigin::kUnknownSmoother;
+  } else {
+    fit.samples = options.source == TrackSource::kSmoothed ? SampleOrigin::kRtsSmoother
+                                                           : SampleOrigin::kForwardFilter;
+    fit.smoother_noise = tracker.noise;
+    fit.smoother_process_noise_m2_per_s3 = tracker.process_noise_m2_per_s3;
+  }
+  return fit;
 }
 
 }  // namespace
@@ -340,6 +397,7 @@ StatusOr<MonteCarloResult> RunMonteCarlo(const Scenario& scenario,
   if (const Status s = CheckOptions(scenario, options); !s.ok()) return s;
   TrackerOptions tracker = options.tracker;
   tracker.noise = scenario.noise;
+  options.fit = DeclaredFit(options, tracker);
 
   // The bound and the sample counts come from the noiseless truth, the same in every run.
   // The bound is of the clean data: outliers are left out of the truth.

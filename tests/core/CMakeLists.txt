@@ -15,3 +15,5 @@ radalign_add_test(efficiency_test LABEL acceptance efficiency_test.cc)
 radalign_add_test(cost_models_test cost_models_test.cc)
 target_include_directories(cost_models_test PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
 radalign_add_test(fit_interruption_test fit_interruption_test.cc)
+# The reported uncertainty against the Monte Carlo, for every input kind (issue 12).
+radalign_add_test(uncertainty_test LABEL acceptance uncertainty_test.cc)

@@ -69,10 +69,21 @@
 // fitted with a warning that gives the condition number and the most dependent parameters. A
 // parameter with no effect at all (a zero column) is refused by name.
 //
-// Uncertainty. With a noise model: covariance = (sum w_k J_k^T J_k)^-1, the inverse Fisher
-// information at the estimate (whitened residuals). Without: sigma^2 (sum w_k J_k^T J_k)^-1 with
-// sigma^2 = sum w_k |r_k|^2 / (3 sum w_k - P), the Gauss-Newton covariance with the residual
-// variance (w_k = 1 for the squared loss).
+// Uncertainty (FitSummary::uncertainty; issue 12). Every reported stddev is calibrated against
+// the Monte Carlo (tests/core/uncertainty_test.cc) or absent, by options.samples:
+// - Measurement space (a noise model, kRaw): the inverse Fisher information (sum w_k J_k^T J_k)^-1
+//   at the estimate (kFisherInformation).
+// - kRaw without a noise model: the sandwich H^-1 (sum_k w_k^2 J_k^T r_k r_k^T J_k) H^-1 x 3n / (3n
+//   - P), H = sum w_k J_k^T J_k (kSandwich). The Gauss-Newton sigma^2 H^-1 with one isotropic
+//   sigma^2 read 20% low: a rotation moves a point across its line of sight, where the noise is
+//   R sigma_u (200 m at 100 km), while sigma^2 averages in the range noise (50 m).
+// - kForwardFilter, kRtsSmoother with smoother_noise: the raw noise propagated through the
+//   declared smoother and the fit (kSmootherPropagation, uncertainty.cc). A smoothed track's
+//   errors are small and correlated along the whole track, so the residual scatter says nothing
+//   of the estimate's error (it read 10 to 30 times too small).
+// - kUnknownSmoother, or a declared smoother without its noise: none (kNone; stddev and
+//   covariance zero, the correlation that of the Gauss-Newton matrix).
+// The fit itself is the same whatever the origin: only the reported uncertainty differs.
 //
 // Interruption. options.stop_requested, when set, is polled at every track and every 16384
 // samples of each pass over the samples (the per-sample cost and Jacobian in every solver step, the

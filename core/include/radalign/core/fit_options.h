@@ -25,6 +25,15 @@ enum class Solver { kNelderMead, kClosedForm, kLevenbergMarquardt };
 
 enum class Loss { kSquared, kHuber, kCauchy };
 
+// How the tracks' samples were made, which decides the reported uncertainty (fit.h
+// "Uncertainty").
+enum class SampleOrigin {
+  kRaw,              // raw plots: independent errors
+  kUnknownSmoother,  // smoothed by a filter that is not declared: no stddev
+  kForwardFilter,    // tracker.h's forward EKF; each track starts at the filter's first estimate
+  kRtsSmoother,      // tracker.h's RTS smoother over each track as given
+};
+
 struct FitOptions {
   // The parameters to estimate, in any order; empty = the paper's EPSILON, TAU, BETA_A.
   std::vector<Parameter> parameters;
@@ -35,6 +44,11 @@ struct FitOptions {
   double loss_scale = 0.0;
   // Set: maximum likelihood in measurement space (R, u, v), residuals weighted by 1/sigma.
   std::optional<MeasurementNoise> noise;
+  SampleOrigin samples = SampleOrigin::kRaw;
+  // kForwardFilter and kRtsSmoother: the raw plots' noise behind the tracks (without it no stddev
+  // is reported) and the filter's white-noise acceleration q (tracker.h).
+  std::optional<MeasurementNoise> smoother_noise;
+  double smoother_process_noise_m2_per_s3 = 1e-6;
   // Start of the estimated parameters and the value of the held ones (units of bias_model.h).
   FullBias initial = FullBias::Zero();
   bool include_residuals = false;  // per-sample position residuals in the tracks

@@ -58,13 +58,23 @@ struct FlaggedTrack {
   double rms_after_m = 0.0;
 };
 
+// What gave the covariance and stddev (fit.h "Uncertainty").
+enum class UncertaintyMethod {
+  kNone,                 // not known: covariance and stddev are zero
+  kFisherInformation,    // measurement space: the inverse Fisher information at the estimate
+  kSandwich,             // raw plots without a noise model: H^-1 (sum J^T r r^T J) H^-1
+  kSmootherPropagation,  // the raw noise propagated through the declared smoother and the fit
+};
+std::string_view UncertaintyMethodName(UncertaintyMethod m);  // "SANDWICH", ...
+
 struct FitSummary {
   std::vector<Parameter> parameters;   // estimated, in Parameter order
   FullBias value = FullBias::Zero();   // estimates; the held parameters at their held values
   FullBias stddev = FullBias::Zero();  // zero for the held parameters
   ParameterMatrix covariance;          // parameters x parameters, in `parameters` order
   ParameterMatrix correlation;         // likewise, unit diagonal; with the extended report only
-  Orientation corrected;               // nominal + the angle biases
+  UncertaintyMethod uncertainty = UncertaintyMethod::kNone;
+  Orientation corrected;  // nominal + the angle biases
   // Of the Gauss-Newton normal matrix (the paper's fit without the extended report) or of the
   // column-normalised one (the extended report) at the estimate.
   double condition_number = 0.0;

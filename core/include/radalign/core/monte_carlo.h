@@ -43,7 +43,10 @@ struct MonteCarloOptions {
   TrackSource source = TrackSource::kFiltered;
   TrackerOptions tracker;  // its noise is overwritten by the scenario's
   // The fit of every run: the paper's on prefix sums unless fit.ReportsExtended(), else the
-  // extended model's (any parameter set, solver, loss, noise model) through core::Fit.
+  // extended model's (any parameter set, solver, loss, noise model) through core::Fit. Its
+  // samples, smoother_noise and smoother q are set from `source` and `tracker`: the runs declare
+  // how their tracks were made, so every fit reports the stddev that Fit would (a smoothed input
+  // fitted with a noise model is maximum likelihood on smoothed tracks: kUnknownSmoother).
   FitOptions fit;
   int threads = 0;                                    // 0: every core
   const std::atomic<bool>* cancel = nullptr;          // set to stop early (returns kCancelled)
@@ -57,6 +60,11 @@ struct ParameterStatistics {
   double mean_error = 0.0;   // mean(estimate - true)
   double crlb_stddev = 0.0;  // extended raw-measurement bound of the estimated set
   double efficiency = 0.0;   // crlb_stddev / rms_error
+  // The stddev that each run's fit reported (fit.h "Uncertainty"): its mean, and the fraction of
+  // runs whose error lies within 1 and 2 of it; all zero when the fits report none.
+  double mean_reported_stddev = 0.0;
+  double coverage_1sigma = 0.0;
+  double coverage_2sigma = 0.0;
 };
 
 struct RmsPoint {
@@ -66,6 +74,10 @@ struct RmsPoint {
   AngleBias mean_error = AngleBias::Zero();   // mean(estimate - true)
   AngleBias crlb_stddev = AngleBias::Zero();  // raw-measurement bound for the samples up to time_s
   std::int64_t samples = 0;                   // samples per run in the fit
+  // As ParameterStatistics' of the same names, for the angles.
+  AngleBias mean_reported_stddev = AngleBias::Zero();
+  AngleBias coverage_1sigma = AngleBias::Zero();
+  AngleBias coverage_2sigma = AngleBias::Zero();
   // the extended fit only: every estimated parameter, in Parameter order.
   std::vector<ParameterStatistics> parameters;
 };
