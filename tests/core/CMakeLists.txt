@@ -17,3 +17,5 @@ target_include_directories(cost_models_test PRIVATE ${PROJECT_SOURCE_DIR}/core/s
 radalign_add_test(fit_interruption_test fit_interruption_test.cc)
 # The reported uncertainty against the Monte Carlo, for every input kind (issue 12).
 radalign_add_test(uncertainty_test LABEL acceptance uncertainty_test.cc)
+# The smoother propagation against finite differences of the whole chain.
+radalign_add_test(uncertainty_propagation_test uncertainty_propagation_test.cc)

@@ -27,6 +27,9 @@ void ExpectIdentical(const MonteCarloResult& a, const MonteCarloResult& b) {
       // Bit for bit: the same streams and the same summation order.
       EXPECT_EQ(a.rms_vs_time[r].rms_error[k], b.rms_vs_time[r].rms_error[k]);
       EXPECT_EQ(a.rms_vs_time[r].mean_error[k], b.rms_vs_time[r].mean_error[k]);
+      EXPECT_EQ(a.rms_vs_time[r].mean_reported_stddev[k], b.rms_vs_time[r].mean_reported_stddev[k]);
+      EXPECT_GT(a.rms_vs_time[r].mean_reported_stddev[k], 0.0);
+      EXPECT_EQ(a.rms_vs_time[r].coverage_1sigma[k], b.rms_vs_time[r].coverage_1sigma[k]);
     }
   }
 }
