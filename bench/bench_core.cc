@@ -132,6 +132,49 @@ BENCHMARK_CAPTURE(BM_Fit, ClosedForm, core::Solver::kClosedForm)
     ->Range(1000, 1000000)
     ->Unit(benchmark::kMicrosecond);
 
+// The reported uncertainty's cost (fit.h "Uncertainty"): the same Nelder-Mead fit with each origin
+// declared. kUnknownSmoother computes none (the API's default request); kRaw adds the sandwich's
+// pass over the samples; the declared smoothers rebuild the filter on every track and sweep it
+// twice. The samples are raw plots: the propagation's cost does not depend on their values.
+void BM_FitUncertainty(benchmark::State& state, core::SampleOrigin origin) {
+  const FitData& data = Data(state.range(0));
+  if (!CheckData(state, data)) return;
+  core::FitOptions options;
+  options.samples = origin;
+  if (origin == core::SampleOrigin::kForwardFilter || origin == core::SampleOrigin::kRtsSmoother) {
+    options.smoother_noise = core::MeasurementNoise{};
+  }
+  for (auto _ : state) {
+    auto fit = core::Fit(data.nominal, data.tracks, options);
+    if (!fit.ok()) {
+      state.SkipWithError(fit.status().message().c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(fit->stddev);
+  }
+  state.counters["time_per_sample"] = PerSample(state.range(0));
+}
+BENCHMARK_CAPTURE(BM_FitUncertainty, UnknownSmoother, core::SampleOrigin::kUnknownSmoother)
+    ->ArgName("samples")
+    ->Arg(4000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_FitUncertainty, RawSandwich, core::SampleOrigin::kRaw)
+    ->ArgName("samples")
+    ->Arg(4000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_FitUncertainty, ForwardFilter, core::SampleOrigin::kForwardFilter)
+    ->ArgName("samples")
+    ->Arg(4000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMicrosecond);
+BENCHMARK_CAPTURE(BM_FitUncertainty, RtsSmoother, core::SampleOrigin::kRtsSmoother)
+    ->ArgName("samples")
+    ->Arg(4000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMicrosecond);
+
 // The one-pass reduction alone, from antenna-frame vectors computed beforehand.
 void BM_Reduction(benchmark::State& state) {
   const FitData& data = Data(state.range(0));

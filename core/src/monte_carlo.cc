@@ -110,6 +110,52 @@ Status AtReportTime(double report_time_s, const Status& status) {
                 "report time " + std::to_string(report_time_s) + " s: " + status.message());
 }
 
+// The uncertainty of the paper's fit at report time T (fit.h "Uncertainty"): raw plots and the
+// forward filter from prefix sums (PaperUncertaintySums), the RTS smoother's from its tracks over
+// [0, T] as Fit would.
+class PaperUncertainty {
+ public:
+  PaperUncertainty(const MonteCarloOptions& options, std::size_t targets)
+      : options_(options), sums_(targets) {}
+
+  // Samples [begin, end) of target i.
+  void Add(std::size_t i, const TargetEstimate& e, const TargetSeries& series, std::size_t begin,
+           std::size_t end) {
+    for (std::size_t j = begin; j < end; ++j) {
+      if (options_.source == TrackSource::kRaw) {
+        sums_.AddRaw(series.measured[j], series.reference_m[j]);
+      } else if (options_.source == TrackSource::kFiltered) {
+        sums_.AddFiltered(i, e.pass, j, *options_.fit.smoother_noise);
+      }
+    }
+  }
+
+  FullBias Stddev(const Orientation& nominal, const AngleBias& bias, const Mat3& normal,
+                  std::span<const FitTrack> smoothed) const {
+    FitSummary summary;
+    summary.parameters = internal::PaperParameters();
+    internal::Uncertainty u;
+    if (options_.source == TrackSource::kSmoothed) {
+      FullBias theta = FullBias::Zero();
+      theta.head<3>() = bias;
+      u = internal::PositionSpaceUncertainty(nominal, smoothed,
+                                             internal::Columns(internal::PaperParameters()), theta,
+                                             options_.fit, {});
+    } else if (options_.source == TrackSource::kRaw) {
+      u = {UncertaintyMethod::kSandwich, sums_.SandwichCovariance(nominal, bias, normal)};
+    } else {
+      u = {UncertaintyMethod::kSmootherPropagation,
+           sums_.PropagatedCovariance(nominal, bias, normal)};
+    }
+    internal::ApplyUncertainty(u, &summary);
+    return summary.stddev;
+  }
+
+ private:
+  const MonteCarloOptions& options_;
+  internal::PaperUncertaintySums sums_;
+};
+
 // The paper's fit at each report time, from prefix sums (or, for the smoother, one reduction of
 // [0, T] each); only the three angles are estimated.
 StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOptions& options,
@@ -117,42 +163,35 @@ StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOpt
                                    const std::vector<TargetEstimate>& estimates) {
   FitErrors out;
   const Mat3 w_nominal = SiteToAntenna(scenario.nominal).transpose();
-  const internal::Columns angles(internal::PaperParameters());
   AlignmentReduction prefix;  // filtered and raw: grows with T
+  PaperUncertainty uncertainty(options, estimates.size());
   std::vector<std::size_t> added(estimates.size(), 0);
   for (double report_time : options.report_times_s) {
     AlignmentReduction reduction;
-    std::vector<FitTrack> tracks;  // for the uncertainty, which walks the samples of [0, T]
+    std::vector<FitTrack> smoothed_tracks;  // the smoother's uncertainty walks them
     for (std::size_t i = 0; i < estimates.size(); ++i) {
       const TargetEstimate& e = estimates[i];
       const std::size_t count = CountUpTo(e.track.time_s, report_time);
-      if (count == 0) continue;
-      SmoothedTrack smoothed;
       if (options.source == TrackSource::kSmoothed) {
-        smoothed = Smooth(e.pass, count);
+        if (count == 0) continue;
+        const SmoothedTrack smoothed = Smooth(e.pass, count);
         AddToReduction(smoothed, e.first_measurement, series[i], 0, count, w_nominal, &reduction);
+        smoothed_tracks.push_back(MakeFitTrack(i, smoothed, e.first_measurement, series[i], count));
       } else {
         AddToReduction(e.track, e.first_measurement, series[i], added[i], count, w_nominal,
                        &prefix);
+        uncertainty.Add(i, e, series[i], added[i], count);
         added[i] = count;
       }
-      const SmoothedTrack& track = options.source == TrackSource::kSmoothed ? smoothed : e.track;
-      tracks.push_back(MakeFitTrack(i, track, e.first_measurement, series[i], count));
     }
     if (options.source != TrackSource::kSmoothed) reduction = prefix;
     StatusOr<FitSolution> fit = SolveReduced(scenario.nominal, reduction, options.fit);
     if (!fit.ok()) return AtReportTime(report_time, fit.status());
-    FullBias theta = FullBias::Zero();
-    theta.head<3>() = fit->bias;
     FullBias error = FullBias::Zero();
     error.head<3>() = fit->bias - scenario.true_bias;
     out.error.push_back(error);
-    FitSummary summary;
-    summary.parameters = internal::PaperParameters();
-    internal::ApplyUncertainty(internal::PositionSpaceUncertainty(scenario.nominal, tracks, angles,
-                                                                  theta, options.fit, {}),
-                               &summary);
-    out.stddev.push_back(summary.stddev);
+    const Mat3 normal = NormalMatrix(scenario.nominal, fit->bias, reduction.scatter);
+    out.stddev.push_back(uncertainty.Stddev(scenario.nominal, fit->bias, normal, smoothed_tracks));
   }
   return out;
 }

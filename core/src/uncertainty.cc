@@ -36,16 +36,28 @@ using Coefficient = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kParameterCount,
 // The boresight cosine's floor, as the tracker's (a track is never at the rim).
 constexpr double kMinCosine = 1e-9;
 
-// dr/d(R, u, v) of the position residual r = A^T ((R - dR)/(1 + k)) p(u, v) + s - b(t - dt).
-Mat3 ResidualBySample(const ModelPoint& m, const Biconic& b) {
+// d(R' p(u, v))/d(R, u, v) with R' = (R - dR) / (1 + k): the antenna-frame point by the sample.
+Mat3 AntennaBySample(const Biconic& b, double range_bias_m, double gain) {
   const Vec3 p = DirectionCosines(b.sin_phi_b, b.sin_phi_h);
   const double c = std::max(p[0], kMinCosine);
-  const double range = (b.range_m - m.range_bias_m) / m.gain;
+  const double range = (b.range_m - range_bias_m) / gain;
   Mat3 d;
-  d.col(0) = p / m.gain;
+  d.col(0) = p / gain;
   d.col(1) = range * Vec3(-b.sin_phi_b / c, 1.0, 0.0);
   d.col(2) = range * Vec3(-b.sin_phi_h / c, 0.0, 1.0);
-  return m.a.transpose() * d;
+  return d;
+}
+
+// dr/d(R, u, v) of the position residual r = A^T ((R - dR)/(1 + k)) p(u, v) + s - b(t - dt).
+Mat3 ResidualBySample(const ModelPoint& m, const Biconic& b) {
+  return m.a.transpose() * AntennaBySample(b, m.range_bias_m, m.gain);
+}
+
+// vec(M) row by row: entry 3p + q is M(p, q), so that vec(a x^T) = kron(a, x).
+Eigen::Matrix<double, 9, 1> Vec(const Mat3& m) {
+  Eigen::Matrix<double, 9, 1> v;
+  for (int p = 0; p < 3; ++p) v.segment<3>(3 * p) = m.row(p).transpose();
+  return v;
 }
 
 // One pass over track i at the estimate: H and the sandwich's meat grow by its samples, and with
@@ -221,6 +233,81 @@ Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const
   return {
       .method = propagate ? UncertaintyMethod::kSmootherPropagation : UncertaintyMethod::kSandwich,
       .covariance = h_inverse * meat * h_inverse};
+}
+
+void PaperUncertaintySums::AddRaw(const Biconic& z, const Vec3& reference_m) {
+  const Vec3 a = BiconicToAntenna(z);
+  Eigen::Matrix<double, 18, 1> u;
+  u << Vec(a * a.transpose()), Vec(reference_m * a.transpose());
+  raw_.selfadjointView<Eigen::Lower>().rankUpdate(u);
+  residuals_ += 3.0;
+}
+
+void PaperUncertaintySums::AddFiltered(std::size_t i, const FilterPass& pass, std::size_t j,
+                                       const MeasurementNoise& noise) {
+  const TrackState& x = pass.filtered[j];
+  const Biconic z{x[0], x[2], x[4]};
+  const Vec3 a = BiconicToAntenna(z);
+  const Mat3 d = AntennaBySample(z, 0.0, 1.0);
+  Eigen::Matrix<double, 9, 6> lambda = Eigen::Matrix<double, 9, 6>::Zero();  // kron(a, D H)
+  for (int p = 0; p < 3; ++p) {
+    for (int c = 0; c < 3; ++c) lambda.block<3, 1>(3 * p, 2 * c) = a[p] * d.col(c);
+  }
+  const Mat6& cov = pass.filtered_cov[j];
+  const Eigen::Matrix<double, 9, 6> lambda_p = lambda * cov;
+  S& s = s_[i];
+  if (j == 0) {
+    v_.noalias() += lambda_p * lambda.transpose();
+    s = lambda_p;
+    return;
+  }
+  // A_j = (I - K H) F with the optimal gain K = P_j|j H^T R^-1.
+  const Eigen::Vector3d variance(noise.sigma_range_m * noise.sigma_range_m,
+                                 noise.sigma_sin_phi_b * noise.sigma_sin_phi_b,
+                                 noise.sigma_sin_phi_h * noise.sigma_sin_phi_h);
+  Mat6 i_kh = Mat6::Identity();
+  for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= cov.col(2 * c) / variance[c];
+  const S carried = s * (i_kh * pass.transition[j]).transpose();
+  const Eigen::Matrix<double, 9, 9> cross = carried * lambda.transpose();
+  v_.noalias() += cross + cross.transpose() + lambda_p * lambda.transpose();
+  s = carried + lambda_p;
+}
+
+namespace {
+
+// Row i: the coefficients g_i of score i on u (sandwich) or on vec Z (propagation, first 9).
+Eigen::Matrix<double, 3, 18> ScoreCoefficients(const Orientation& nominal, const AngleBias& bias) {
+  FullBias theta = FullBias::Zero();
+  theta.head<3>() = bias;
+  const ModelPoint m = MakeModelPoint(nominal, theta);
+  const Mat3 w = m.a.transpose();
+  Eigen::Matrix<double, 3, 18> g;
+  for (int i = 0; i < 3; ++i) {
+    const Mat3 dw = m.da[i].transpose();
+    g.row(i) << Vec(dw.transpose() * w).transpose(), -Vec(dw).transpose();
+  }
+  return g;
+}
+
+Mat3 Sandwich(const Mat3& h, const Mat3& meat) {
+  const Mat3 h_inverse = h.ldlt().solve(Mat3::Identity());
+  return h_inverse * meat * h_inverse;
+}
+
+}  // namespace
+
+Mat3 PaperUncertaintySums::SandwichCovariance(const Orientation& nominal, const AngleBias& bias,
+                                              const Mat3& h) const {
+  if (!(residuals_ > 3.0)) return Mat3::Zero();
+  const Eigen::Matrix<double, 3, 18> g = ScoreCoefficients(nominal, bias);
+  const Eigen::Matrix<double, 18, 18> u = raw_.selfadjointView<Eigen::Lower>();
+  return Sandwich(h, g * u * g.transpose() * (residuals_ / (residuals_ - 3.0)));
+}
+
+Mat3 PaperUncertaintySums::PropagatedCovariance(const Orientation& nominal, const AngleBias& bias,
+                                                const Mat3& h) const {
+  const Eigen::Matrix<double, 3, 9> g = ScoreCoefficients(nominal, bias).leftCols<9>();
+  return Sandwich(h, g * v_ * g.transpose());
 }
 
 void ApplyUncertainty(const Uncertainty& u, FitSummary* out) {

@@ -5,10 +5,12 @@
 #pragma once
 
 #include <span>
+#include <vector>
 
 #include "bias_model_internal.h"
 #include "cost_models.h"
 #include "radalign/core/fit.h"
+#include "radalign/core/tracker.h"
 
 namespace radalign::core::internal {
 
@@ -27,6 +29,31 @@ Status CheckSmootherStamps(std::span<const double> time_s, std::size_t samples, 
 Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const FitTrack> tracks,
                                      const Columns& cols, const FullBias& theta,
                                      const FitOptions& options, const LossFunction& loss);
+
+// The paper's three angles for the Monte Carlo's report times: sums over the samples that do not
+// depend on the estimate, from which the sandwich (raw plots) and the propagation through the
+// forward filter (with the filter's own gains) follow at any estimate in O(1). Both are what
+// PositionSpaceUncertainty gives for the tracks cut at that time, up to the gains' linearisation
+// point. The scores are linear in u = [vec(a a^T); vec(b a^T)] and the filter's error terms in
+// vec(sum a (D H e)^T), with coefficients that carry the estimate (uncertainty.cc).
+class PaperUncertaintySums {
+ public:
+  explicit PaperUncertaintySums(std::size_t tracks) : s_(tracks, S::Zero()) {}
+  void AddRaw(const Biconic& z, const Vec3& reference_m);
+  // Entry j of track i's forward pass, in order (j = 0 first).
+  void AddFiltered(std::size_t i, const FilterPass& pass, std::size_t j,
+                   const MeasurementNoise& noise);
+  // H = the Gauss-Newton normal matrix at the estimate (NormalMatrix).
+  Mat3 SandwichCovariance(const Orientation& nominal, const AngleBias& bias, const Mat3& h) const;
+  Mat3 PropagatedCovariance(const Orientation& nominal, const AngleBias& bias, const Mat3& h) const;
+
+ private:
+  using S = Eigen::Matrix<double, 9, 6>;
+  Eigen::Matrix<double, 18, 18> raw_ = Eigen::Matrix<double, 18, 18>::Zero();
+  double residuals_ = 0.0;
+  Eigen::Matrix<double, 9, 9> v_ = Eigen::Matrix<double, 9, 9>::Zero();
+  std::vector<S> s_;  // per track: Cov(its share of vec Z, its filter's current error)
+};
 
 // Sets covariance, stddev and the method in *out; with kNone they are zero and the correlation is
 // left as the route made it (from the Gauss-Newton matrix).

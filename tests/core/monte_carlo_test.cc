@@ -256,5 +256,33 @@ TEST(MonteCarlo, RefusesBadOptions) {
   EXPECT_FALSE(RunMonteCarlo(s, o).ok());
 }
 
+// The Monte Carlo's reported stddev (prefix sums for raw plots and the forward filter, with the
+// filter's own gains) is the one that Fit reports for run 0's tracks (gains rebuilt from them).
+TEST(MonteCarlo, ReportedStddevIsWhatFitReports) {
+  for (TrackSource source : {TrackSource::kFiltered, TrackSource::kSmoothed, TrackSource::kRaw}) {
+    const Scenario s = PaperLikeScenario(20.0);
+    MonteCarloOptions o;
+    o.runs = 1;
+    o.source = source;
+    const auto r = RunMonteCarlo(s, o);
+    ASSERT_TRUE(r.ok()) << r.status().message();
+    FitOptions fit;
+    if (source != TrackSource::kRaw) {
+      fit.samples = source == TrackSource::kSmoothed ? SampleOrigin::kRtsSmoother
+                                                     : SampleOrigin::kForwardFilter;
+      fit.smoother_noise = s.noise;
+    }
+    const auto want = Fit(s.nominal, r->first_run.fit_tracks, fit);
+    ASSERT_TRUE(want.ok()) << want.status().message();
+    // Raw plots: the same sums in another order; the filter: its gains against rebuilt ones.
+    const double tolerance = source == TrackSource::kRaw ? 1e-9 : 0.01;
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(r->rms_vs_time.back().mean_reported_stddev[k], want->stddev[k],
+                  tolerance * want->stddev[k])
+          << static_cast<int>(source) << " " << k;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace radalign::core
