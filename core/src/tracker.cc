@@ -178,9 +178,9 @@ Eigen::Matrix<double, 6, 6> PredictJacobian(const TrackState& x, double dt_s) {
   return PredictWithJacobian(x, dt_s, &unused);
 }
 
-StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
-                               const std::vector<Biconic>& measured,
-                               const TrackerOptions& options) {
+Status RunFilter(const std::vector<double>& time_s, const std::vector<Biconic>& measured,
+                 const TrackerOptions& options,
+                 const std::function<void(const FilterStep&)>& visit) {
   if (Status s = CheckOptions(options); !s.ok()) return s;
   if (Status s = CheckSamples(time_s, measured); !s.ok()) return s;
 
@@ -191,22 +191,13 @@ StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
   Mat36 h = Mat36::Zero();
   h(0, kR) = h(1, kU) = h(2, kV) = 1.0;
 
-  const std::size_t steps = measured.size() - 1;
-  FilterPass pass;
-  pass.time_s.assign(time_s.begin() + 1, time_s.end());
-  pass.filtered.resize(steps);
-  pass.filtered_cov.resize(steps);
-  pass.predicted.assign(steps, TrackState::Zero());
-  pass.predicted_cov.assign(steps, TrackCovariance::Zero());
-  pass.transition.assign(steps, Mat6::Identity());
-
   // Two-point differencing at t1: position z1, rate (z1 - z0) / dt, with the covariance that the
   // differencing of two independent measurements implies.
+  TrackState x;
+  TrackCovariance p = TrackCovariance::Zero();
   {
     const double dt = time_s[1] - time_s[0];
     const Eigen::Vector3d z0 = AsVector(measured[0]), z1 = AsVector(measured[1]);
-    TrackState x;
-    TrackCovariance p = TrackCovariance::Zero();
     for (int i = 0; i < 3; ++i) {
       const int pos = 2 * i;
       const double var = sigma[i] * sigma[i];
@@ -216,16 +207,22 @@ StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
       p(pos, pos + 1) = p(pos + 1, pos) = var / dt;
       p(pos + 1, pos + 1) = 2.0 * var / (dt * dt);
     }
-    pass.filtered[0] = x;
-    pass.filtered_cov[0] = p;
   }
+  const TrackState no_state = TrackState::Zero();
+  const TrackCovariance no_prediction = TrackCovariance::Zero();
+  const Mat6 identity = Mat6::Identity();
+  visit({.k = 0,
+         .filtered = x,
+         .filtered_cov = p,
+         .predicted = no_state,
+         .predicted_cov = no_prediction,
+         .transition = identity});
 
-  for (std::size_t k = 1; k < steps; ++k) {
-    const double dt = pass.time_s[k] - pass.time_s[k - 1];
-    const TrackState& x_prev = pass.filtered[k - 1];
+  for (std::size_t k = 1; k + 1 < measured.size(); ++k) {
+    const double dt = time_s[k + 1] - time_s[k];
     TrackState x_pred;
-    const Mat6 f = PredictWithJacobian(x_prev, dt, &x_pred);
-    TrackCovariance p_pred = f * pass.filtered_cov[k - 1] * f.transpose();
+    const Mat6 f = PredictWithJacobian(x, dt, &x_pred);
+    TrackCovariance p_pred = f * p * f.transpose();
     const double range = x_pred[kR];
     AddWhiteNoiseAcceleration(q, dt, kR, &p_pred);
     AddWhiteNoiseAcceleration(q / (range * range), dt, kU, &p_pred);
@@ -239,15 +236,38 @@ StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
     const Eigen::Vector3d innovation = AsVector(measured[k + 1]) - h * x_pred;
 
     const Mat6 i_kh = Mat6::Identity() - gain * h;
-    TrackCovariance p = i_kh * p_pred * i_kh.transpose() + gain * r_meas * gain.transpose();
+    p = i_kh * p_pred * i_kh.transpose() + gain * r_meas * gain.transpose();
     Symmetrize(&p);
-
-    pass.filtered[k] = x_pred + gain * innovation;
-    pass.filtered_cov[k] = p;
-    pass.predicted[k] = x_pred;
-    pass.predicted_cov[k] = p_pred;
-    pass.transition[k] = f;
+    x = x_pred + gain * innovation;
+    visit({.k = k,
+           .filtered = x,
+           .filtered_cov = p,
+           .predicted = x_pred,
+           .predicted_cov = p_pred,
+           .transition = f});
   }
+  return Status::Ok();
+}
+
+StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
+                               const std::vector<Biconic>& measured,
+                               const TrackerOptions& options) {
+  FilterPass pass;
+  const std::size_t steps = measured.size() > 0 ? measured.size() - 1 : 0;
+  pass.filtered.reserve(steps);
+  pass.filtered_cov.reserve(steps);
+  pass.predicted.reserve(steps);
+  pass.predicted_cov.reserve(steps);
+  pass.transition.reserve(steps);
+  const Status s = RunFilter(time_s, measured, options, [&pass](const FilterStep& step) {
+    pass.filtered.push_back(step.filtered);
+    pass.filtered_cov.push_back(step.filtered_cov);
+    pass.predicted.push_back(step.predicted);
+    pass.predicted_cov.push_back(step.predicted_cov);
+    pass.transition.push_back(step.transition);
+  });
+  if (!s.ok()) return s;
+  pass.time_s.assign(time_s.begin() + 1, time_s.end());
   return pass;
 }
 

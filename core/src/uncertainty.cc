@@ -60,32 +60,38 @@ Eigen::Matrix<double, 9, 1> Vec(const Mat3& m) {
   return v;
 }
 
-// One pass over track i at the estimate: H and the sandwich's meat grow by its samples, and with
-// `influence` set each sample's B_k = w_k J_k^T dr_k/ds_k is kept.
-void Linearise(const ModelPoint& m, const Columns& cols, const FitTrack& t,
-               const LossFunction& loss, const StopRequested* stop, ParameterMatrix* h,
-               ParameterMatrix* meat, std::vector<Influence>* influence) {
-  const bool timed = cols.has(Parameter::kTimeBias) || m.time_bias_s != 0.0;
-  std::vector<Vec3> velocity, acceleration;
-  if (timed) ReferenceDerivatives(t.time_s, t.reference_m, &velocity, &acceleration);
-  const Vec3 zero = Vec3::Zero();
-  SampleJacobian jac(3, cols.count);
-  for (std::size_t k = 0; k < t.radar.size(); ++k) {
-    PollStop(stop, k);
-    const Biconic& b = t.radar[k];
-    const Vec3 r = PositionResidual(m, cols, DirectionCosines(b.sin_phi_b, b.sin_phi_h), b.range_m,
-                                    t.reference_m[k], timed ? velocity[k] : zero,
-                                    timed ? acceleration[k] : zero, &jac);
-    const double w = loss.Weight(r.squaredNorm());
-    h->noalias() += w * jac.transpose() * jac;
-    if (influence != nullptr) {
-      influence->push_back(w * jac.transpose() * ResidualBySample(m, b));
-    } else {
-      const ParameterVector score = w * jac.transpose() * r;
-      meat->noalias() += score * score.transpose();
-    }
+// The fit's linearisation at the estimate, sample by sample: H = sum w J^T J grows, and each
+// sample gives its score w J^T r and its influence B = w J^T dr/ds.
+class SampleLinearisation {
+ public:
+  SampleLinearisation(const ModelPoint& m, const Columns& cols, const FitTrack& t,
+                      const LossFunction& loss)
+      : m_(m), cols_(cols), t_(t), loss_(loss), jac_(3, cols.count) {
+    timed_ = cols.has(Parameter::kTimeBias) || m.time_bias_s != 0.0;
+    if (timed_) ReferenceDerivatives(t.time_s, t.reference_m, &velocity_, &acceleration_);
   }
-}
+
+  ParameterVector Add(std::size_t k, ParameterMatrix* h, Influence* influence) {
+    const Biconic& b = t_.radar[k];
+    const Vec3 zero = Vec3::Zero();
+    const Vec3 r = PositionResidual(m_, cols_, DirectionCosines(b.sin_phi_b, b.sin_phi_h),
+                                    b.range_m, t_.reference_m[k], timed_ ? velocity_[k] : zero,
+                                    timed_ ? acceleration_[k] : zero, &jac_);
+    const double w = loss_.Weight(r.squaredNorm());
+    h->noalias() += w * jac_.transpose() * jac_;
+    if (influence != nullptr) *influence = w * jac_.transpose() * ResidualBySample(m_, b);
+    return w * jac_.transpose() * r;
+  }
+
+ private:
+  const ModelPoint& m_;
+  const Columns& cols_;
+  const FitTrack& t_;
+  LossFunction loss_;
+  SampleJacobian jac_;
+  bool timed_ = false;
+  std::vector<Vec3> velocity_, acceleration_;
+};
 
 Coefficient OnState(const Influence& b) {
   Coefficient l = Coefficient::Zero(b.rows(), 6);
@@ -95,72 +101,129 @@ Coefficient OnState(const Influence& b) {
   return l;
 }
 
-// Cov(sum_j B_j ds_j) of one track through the declared smoother; none when the filter cannot be
-// rebuilt on it (a sample so near the rim that the virtual plot leaves the domain).
-std::optional<ParameterMatrix> Propagate(const FitTrack& t, const std::vector<Influence>& b,
-                                         bool rts, const TrackerOptions& tracker) {
-  const std::size_t n = t.radar.size();
-  const Eigen::Vector3d sigma(tracker.noise.sigma_range_m, tracker.noise.sigma_sin_phi_b,
-                              tracker.noise.sigma_sin_phi_h);
-  const Eigen::Matrix3d r_meas = sigma.array().square().matrix().asDiagonal();
-  // One sample is the two-point start's position: the plot itself.
-  if (n == 1) return ParameterMatrix(b[0] * r_meas * b[0].transpose());
+Eigen::Matrix3d PlotCovariance(const MeasurementNoise& noise) {
+  const Eigen::Vector3d sigma(noise.sigma_range_m, noise.sigma_sin_phi_b, noise.sigma_sin_phi_h);
+  return sigma.array().square().matrix().asDiagonal();
+}
 
-  std::vector<double> time(n + 1);
-  std::vector<Biconic> plots(n + 1);
-  std::copy(t.time_s.begin(), t.time_s.end(), time.begin() + 1);
-  std::copy(t.radar.begin(), t.radar.end(), plots.begin() + 1);
-  time[0] = 2.0 * time[1] - time[2];
-  plots[0] = {.range_m = 2.0 * plots[1].range_m - plots[2].range_m,
-              .sin_phi_b = 2.0 * plots[1].sin_phi_b - plots[2].sin_phi_b,
-              .sin_phi_h = 2.0 * plots[1].sin_phi_h - plots[2].sin_phi_h};
+// The plots the declared filter is rebuilt on: the track's samples after a virtual plot one step
+// before the first (>= 2 samples).
+void RebuildPlots(const FitTrack& t, std::vector<double>* time, std::vector<Biconic>* plots) {
+  const std::size_t n = t.radar.size();
+  time->resize(n + 1);
+  plots->resize(n + 1);
+  std::copy(t.time_s.begin(), t.time_s.end(), time->begin() + 1);
+  std::copy(t.radar.begin(), t.radar.end(), plots->begin() + 1);
+  const Biconic& first = t.radar[0];
+  const Biconic& second = t.radar[1];
+  (*time)[0] = 2.0 * t.time_s[0] - t.time_s[1];
+  (*plots)[0] = {.range_m = 2.0 * first.range_m - second.range_m,
+                 .sin_phi_b = 2.0 * first.sin_phi_b - second.sin_phi_b,
+                 .sin_phi_h = 2.0 * first.sin_phi_h - second.sin_phi_h};
+}
+
+// The forward filter in one sweep forwards, holding O(1) of it: y = sum_j L_j e_j grows by
+//   X = S A_j^T, Var(y) += X L_j^T + L_j X^T + L_j P_j L_j^T, S = X + L_j P_j,
+// with S = Cov(y, e_j) and P_j = Var(e_j) the filter's own P_j|j (the Joseph form with the optimal
+// gain K = P_j|j H^T R^-1 is exact for the linearised errors under the declared noise). Also grows
+// H. Returns Var(y), or none when the filter cannot be rebuilt (a virtual plot off the domain).
+std::optional<ParameterMatrix> PropagateForward(SampleLinearisation* lin, const FitTrack& t,
+                                                const TrackerOptions& tracker, int p,
+                                                const StopRequested* stop, ParameterMatrix* h) {
+  Influence b(p, 3);
+  const Eigen::Matrix3d r_meas = PlotCovariance(tracker.noise);
+  if (t.radar.size() == 1) {  // the two-point start's position: the plot itself
+    lin->Add(0, h, &b);
+    return ParameterMatrix(b * r_meas * b.transpose());
+  }
+  std::vector<double> time;
+  std::vector<Biconic> plots;
+  RebuildPlots(t, &time, &plots);
+  ParameterMatrix var = ParameterMatrix::Zero(p, p);
+  Coefficient s = Coefficient::Zero(p, 6);
+  const Status rebuilt = RunFilter(time, plots, tracker, [&](const FilterStep& step) {
+    PollStop(stop, step.k);
+    lin->Add(step.k, h, &b);
+    const Coefficient l = OnState(b);
+    const Coefficient l_p = l * step.filtered_cov;
+    if (step.k == 0) {
+      var.noalias() += l_p * l.transpose();
+      s = l_p;
+      return;
+    }
+    Mat6 i_kh = Mat6::Identity();
+    for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= step.filtered_cov.col(2 * c) / r_meas(c, c);
+    const Coefficient x = s * (i_kh * step.transition).transpose();
+    const ParameterMatrix cross = x * l.transpose();
+    var.noalias() += cross + cross.transpose() + l_p * l.transpose();
+    s = x + l_p;
+  });
+  if (!rebuilt.ok()) return std::nullopt;
+  return var;
+}
+
+// The RTS smoother, whose errors depend on the whole track: the smoother folded into the
+// filter's errors in a sweep forwards (E_j), the filter into the noises in a sweep backwards
+// (uncertainty.cc header). Keeps the rebuilt pass and two coefficients a sample.
+std::optional<ParameterMatrix> PropagateRts(const FitTrack& t, const std::vector<Influence>& b,
+                                            const TrackerOptions& tracker) {
+  const std::size_t n = t.radar.size();
+  const Eigen::Matrix3d r_meas = PlotCovariance(tracker.noise);
+  if (n == 1) return ParameterMatrix(b[0] * r_meas * b[0].transpose());
+  std::vector<double> time;
+  std::vector<Biconic> plots;
+  RebuildPlots(t, &time, &plots);
   StatusOr<FilterPass> rebuilt = RunFilter(time, plots, tracker);
   if (!rebuilt.ok()) return std::nullopt;
   const FilterPass& pass = *rebuilt;
 
   Eigen::Matrix<double, 3, 6> h = Eigen::Matrix<double, 3, 6>::Zero();
   h(0, 0) = h(1, 2) = h(2, 4) = 1.0;
-  std::vector<Gain> gain(n, Gain::Zero());
-  std::vector<Mat6> transition(n, Mat6::Identity()), smoother_gain(n, Mat6::Zero());
-  for (std::size_t j = 1; j < n; ++j) {
-    const Mat6& p_pred = pass.predicted_cov[j];
-    const Eigen::Matrix<double, 3, 6> hp = h * p_pred;
-    gain[j] = (hp * h.transpose() + r_meas).ldlt().solve(hp).transpose();
-    transition[j] = (Mat6::Identity() - gain[j] * h) * pass.transition[j];
-    if (rts) {
-      smoother_gain[j - 1] =
-          p_pred.ldlt().solve(pass.transition[j] * pass.filtered_cov[j - 1]).transpose();
-    }
-  }
-
-  // The smoother folded into the filter's errors: e_coeff[j] multiplies e_j.
   const int p = static_cast<int>(b[0].rows());
-  std::vector<Coefficient> e_coeff(n), carried(n);  // carried: nu_j, on e^s_j
+  // carried[j] = nu_j, the coefficient of e^s_j once the later samples are folded in; e_coeff[j]
+  // = E_j, that of the filter's e_j.
+  std::vector<Coefficient> e_coeff(n), carried(n);
   for (std::size_t j = 0; j < n; ++j) {
     carried[j] = OnState(b[j]);
-    if (rts && j > 0) carried[j] += carried[j - 1] * smoother_gain[j - 1];
-    e_coeff[j] = carried[j];
-    if (rts && j + 1 < n) {
-      e_coeff[j] = carried[j] * (Mat6::Identity() - smoother_gain[j] * pass.transition[j + 1]);
+    if (j > 0) {
+      const Mat6 smoother_gain =  // C_{j-1} = P_{j-1|j-1} F_j^T P_{j|j-1}^-1
+          pass.predicted_cov[j]
+              .ldlt()
+              .solve(pass.transition[j] * pass.filtered_cov[j - 1])
+              .transpose();
+      e_coeff[j - 1] = carried[j - 1] * (Mat6::Identity() - smoother_gain * pass.transition[j]);
+      carried[j - 1] = carried[j - 1] * smoother_gain;  // now nu_{j-1} C_{j-1}, for the process
+      carried[j] += carried[j - 1];
     }
   }
-  // The filter folded into the noises, backwards.
+  e_coeff[n - 1] = carried[n - 1];
   ParameterMatrix cov = ParameterMatrix::Zero(p, p);
   Coefficient lambda = Coefficient::Zero(p, 6);
+  Mat6 next_transition = Mat6::Identity();  // A_{j+1} = (I - K_{j+1} H) F_{j+1}
   for (std::size_t j = n; j-- > 0;) {
-    lambda = j + 1 < n ? Coefficient(e_coeff[j] + lambda * transition[j + 1]) : e_coeff[j];
+    const Mat6& p_pred = pass.predicted_cov[j];
+    Mat6 i_kh = Mat6::Identity();
+    Gain gain = Gain::Zero();
+    if (j > 0) {
+      const Eigen::Matrix<double, 3, 6> hp = h * p_pred;
+      gain = (hp * h.transpose() + r_meas).ldlt().solve(hp).transpose();
+      i_kh -= gain * h;
+    }
+    if (j + 1 < n) {
+      lambda = e_coeff[j] + lambda * next_transition;
+    } else {
+      lambda = e_coeff[j];
+    }
     if (j == 0) {
       cov.noalias() += lambda * pass.filtered_cov[0] * lambda.transpose();
       break;
     }
-    const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3> on_plot =
-        lambda * gain[j];
+    next_transition = i_kh * pass.transition[j];
+    const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3> on_plot = lambda * gain;
     cov.noalias() += on_plot * r_meas * on_plot.transpose();
-    const Mat6 f_p_ft =
-        pass.transition[j] * pass.filtered_cov[j - 1] * pass.transition[j].transpose();
-    const Mat6 q = pass.predicted_cov[j] - f_p_ft;
-    Coefficient on_process = -lambda * (Mat6::Identity() - gain[j] * h);
-    if (rts) on_process += carried[j - 1] * smoother_gain[j - 1];
+    const Mat6 q =
+        p_pred - pass.transition[j] * pass.filtered_cov[j - 1] * pass.transition[j].transpose();
+    const Coefficient on_process = carried[j - 1] - lambda * i_kh;
     cov.noalias() += on_process * q * on_process.transpose();
   }
   return cov;
@@ -210,18 +273,30 @@ Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const
   const int p = cols.count;
   ParameterMatrix h = ParameterMatrix::Zero(p, p), meat = ParameterMatrix::Zero(p, p);
   double residuals = 0.0;
+  const bool rts = options.samples == SampleOrigin::kRtsSmoother;
   for (const FitTrack& t : tracks) {
     PollStop(&options.stop_requested);
     residuals += 3.0 * static_cast<double>(t.radar.size());
+    SampleLinearisation lin(m, cols, t, loss);
     if (!propagate) {
-      Linearise(m, cols, t, loss, &options.stop_requested, &h, &meat, nullptr);
+      for (std::size_t k = 0; k < t.radar.size(); ++k) {
+        PollStop(&options.stop_requested, k);
+        const ParameterVector score = lin.Add(k, &h, nullptr);
+        meat.noalias() += score * score.transpose();
+      }
       continue;
     }
-    std::vector<Influence> influence;
-    influence.reserve(t.radar.size());
-    Linearise(m, cols, t, loss, &options.stop_requested, &h, nullptr, &influence);
-    const std::optional<ParameterMatrix> c =
-        Propagate(t, influence, options.samples == SampleOrigin::kRtsSmoother, tracker);
+    std::optional<ParameterMatrix> c;
+    if (rts) {
+      std::vector<Influence> influence(t.radar.size(), Influence(p, 3));
+      for (std::size_t k = 0; k < t.radar.size(); ++k) {
+        PollStop(&options.stop_requested, k);
+        lin.Add(k, &h, &influence[k]);
+      }
+      c = PropagateRts(t, influence, tracker);
+    } else {
+      c = PropagateForward(&lin, t, tracker, p, &options.stop_requested, &h);
+    }
     if (!c) return {};
     meat += *c;
   }

@@ -11,6 +11,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <vector>
 
 #include "radalign/core/frames.h"
@@ -58,6 +59,22 @@ struct SmoothedTrack {
 // Needs at least two measurements with strictly increasing times inside the biconic domain.
 StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
                                const std::vector<Biconic>& measured, const TrackerOptions& options);
+
+// One step k of a forward pass as it is made, as FilterPass holds it (k = 0: the two-point start,
+// with a zero prediction and an identity transition).
+struct FilterStep {
+  std::size_t k = 0;
+  const TrackState& filtered;
+  const TrackCovariance& filtered_cov;
+  const TrackState& predicted;
+  const TrackCovariance& predicted_cov;
+  const Eigen::Matrix<double, 6, 6>& transition;
+};
+// The same pass without keeping it: `visit` sees every step in order, so that a caller that needs
+// one sweep forwards holds O(1) of it.
+Status RunFilter(const std::vector<double>& time_s, const std::vector<Biconic>& measured,
+                 const TrackerOptions& options,
+                 const std::function<void(const FilterStep&)>& visit);
 
 // RTS smoother over the first `count` steps of a forward pass (count = 0: all of them), so that a
 // smoothed track over [0, T] can be had for several T from one forward pass.
