@@ -111,36 +111,45 @@ Status AtReportTime(double report_time_s, const Status& status) {
 }
 
 // The uncertainty of the paper's fit at report time T (fit.h "Uncertainty"): raw plots and the
-// forward filter from prefix sums (PaperUncertaintySums), the RTS smoother's from its tracks over
-// [0, T] as Fit would.
+// forward filter from prefix sums (PaperUncertaintySums), the RTS smoother's through the
+// linearisation of each target's own pass, made once for every T. Both use the filter's own
+// gains, where Fit rebuilds them from the tracks (ReportedStddevIsWhatFitReports).
 class PaperUncertainty {
  public:
-  PaperUncertainty(const MonteCarloOptions& options, std::size_t targets)
-      : options_(options), sums_(targets) {}
+  PaperUncertainty(const MonteCarloOptions& options, const std::vector<TargetEstimate>& estimates)
+      : options_(options), sums_(estimates.size()) {
+    if (options.source != TrackSource::kSmoothed) return;
+    for (const TargetEstimate& e : estimates) {
+      smoothers_.emplace_back(e.pass, *options.fit.smoother_noise);
+    }
+  }
 
-  // Samples [begin, end) of target i.
+  // Samples [begin, end) of target i (raw plots and the forward filter).
   void Add(std::size_t i, const TargetEstimate& e, const TargetSeries& series, std::size_t begin,
            std::size_t end) {
     for (std::size_t j = begin; j < end; ++j) {
       if (options_.source == TrackSource::kRaw) {
         sums_.AddRaw(series.measured[j], series.reference_m[j]);
-      } else if (options_.source == TrackSource::kFiltered) {
+      } else {
         sums_.AddFiltered(i, e.pass, j, *options_.fit.smoother_noise);
       }
     }
   }
 
+  // `smoothed`: the RTS tracks over [0, T] of the targets `targets`.
   FullBias Stddev(const Orientation& nominal, const AngleBias& bias, const Mat3& normal,
-                  std::span<const FitTrack> smoothed) const {
+                  std::span<const FitTrack> smoothed,
+                  const std::vector<std::size_t>& targets) const {
     FitSummary summary;
     summary.parameters = internal::PaperParameters();
     internal::Uncertainty u;
     if (options_.source == TrackSource::kSmoothed) {
       FullBias theta = FullBias::Zero();
       theta.head<3>() = bias;
-      u = internal::PositionSpaceUncertainty(nominal, smoothed,
-                                             internal::Columns(internal::PaperParameters()), theta,
-                                             options_.fit, {});
+      std::vector<const internal::RtsPropagation*> propagation;
+      for (const std::size_t i : targets) propagation.push_back(&smoothers_[i]);
+      u = internal::RtsUncertainty(nominal, smoothed, propagation,
+                                   internal::Columns(internal::PaperParameters()), theta, {});
     } else if (options_.source == TrackSource::kRaw) {
       u = {UncertaintyMethod::kSandwich, sums_.SandwichCovariance(nominal, bias, normal)};
     } else {
@@ -154,6 +163,7 @@ class PaperUncertainty {
  private:
   const MonteCarloOptions& options_;
   internal::PaperUncertaintySums sums_;
+  std::vector<internal::RtsPropagation> smoothers_;
 };
 
 // The paper's fit at each report time, from prefix sums (or, for the smoother, one reduction of
@@ -164,11 +174,12 @@ StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOpt
   FitErrors out;
   const Mat3 w_nominal = SiteToAntenna(scenario.nominal).transpose();
   AlignmentReduction prefix;  // filtered and raw: grows with T
-  PaperUncertainty uncertainty(options, estimates.size());
+  PaperUncertainty uncertainty(options, estimates);
   std::vector<std::size_t> added(estimates.size(), 0);
   for (double report_time : options.report_times_s) {
     AlignmentReduction reduction;
     std::vector<FitTrack> smoothed_tracks;  // the smoother's uncertainty walks them
+    std::vector<std::size_t> smoothed_targets;
     for (std::size_t i = 0; i < estimates.size(); ++i) {
       const TargetEstimate& e = estimates[i];
       const std::size_t count = CountUpTo(e.track.time_s, report_time);
@@ -177,6 +188,7 @@ StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOpt
         const SmoothedTrack smoothed = Smooth(e.pass, count);
         AddToReduction(smoothed, e.first_measurement, series[i], 0, count, w_nominal, &reduction);
         smoothed_tracks.push_back(MakeFitTrack(i, smoothed, e.first_measurement, series[i], count));
+        smoothed_targets.push_back(i);
       } else {
         AddToReduction(e.track, e.first_measurement, series[i], added[i], count, w_nominal,
                        &prefix);
@@ -191,7 +203,8 @@ StatusOr<FitErrors> PaperFitErrors(const Scenario& scenario, const MonteCarloOpt
     error.head<3>() = fit->bias - scenario.true_bias;
     out.error.push_back(error);
     const Mat3 normal = NormalMatrix(scenario.nominal, fit->bias, reduction.scatter);
-    out.stddev.push_back(uncertainty.Stddev(scenario.nominal, fit->bias, normal, smoothed_tracks));
+    out.stddev.push_back(
+        uncertainty.Stddev(scenario.nominal, fit->bias, normal, smoothed_tracks, smoothed_targets));
   }
   return out;
 }

@@ -162,71 +162,102 @@ std::optional<ParameterMatrix> PropagateForward(SampleLinearisation* lin, const 
   return var;
 }
 
-// The RTS smoother, whose errors depend on the whole track: the smoother folded into the
-// filter's errors in a sweep forwards (E_j), the filter into the noises in a sweep backwards
-// (uncertainty.cc header). Keeps the rebuilt pass and two coefficients a sample.
-std::optional<ParameterMatrix> PropagateRts(const FitTrack& t, const std::vector<Influence>& b,
-                                            const TrackerOptions& tracker) {
-  const std::size_t n = t.radar.size();
-  const Eigen::Matrix3d r_meas = PlotCovariance(tracker.noise);
-  if (n == 1) return ParameterMatrix(b[0] * r_meas * b[0].transpose());
+// Rebuilds the declared filter's pass on the track's samples; none when it cannot be rebuilt.
+std::optional<FilterPass> RebuildPass(const FitTrack& t, const TrackerOptions& tracker) {
   std::vector<double> time;
   std::vector<Biconic> plots;
   RebuildPlots(t, &time, &plots);
-  StatusOr<FilterPass> rebuilt = RunFilter(time, plots, tracker);
-  if (!rebuilt.ok()) return std::nullopt;
-  const FilterPass& pass = *rebuilt;
+  StatusOr<FilterPass> pass = RunFilter(time, plots, tracker);
+  if (!pass.ok()) return std::nullopt;
+  return std::move(pass).value();
+}
 
+}  // namespace
+
+RtsPropagation::RtsPropagation(const FilterPass& pass, const MeasurementNoise& noise)
+    : plot_covariance_(PlotCovariance(noise)), first_covariance_(pass.filtered_cov[0]) {
+  const std::size_t n = pass.filtered.size();
   Eigen::Matrix<double, 3, 6> h = Eigen::Matrix<double, 3, 6>::Zero();
   h(0, 0) = h(1, 2) = h(2, 4) = 1.0;
-  const int p = static_cast<int>(b[0].rows());
-  // carried[j] = nu_j, the coefficient of e^s_j once the later samples are folded in; e_coeff[j]
-  // = E_j, that of the filter's e_j.
-  std::vector<Coefficient> e_coeff(n), carried(n);
-  for (std::size_t j = 0; j < n; ++j) {
-    carried[j] = OnState(b[j]);
-    if (j > 0) {
-      const Mat6 smoother_gain =  // C_{j-1} = P_{j-1|j-1} F_j^T P_{j|j-1}^-1
-          pass.predicted_cov[j]
-              .ldlt()
-              .solve(pass.transition[j] * pass.filtered_cov[j - 1])
-              .transpose();
-      e_coeff[j - 1] = carried[j - 1] * (Mat6::Identity() - smoother_gain * pass.transition[j]);
-      carried[j - 1] = carried[j - 1] * smoother_gain;  // now nu_{j-1} C_{j-1}, for the process
-      carried[j] += carried[j - 1];
-    }
-  }
-  e_coeff[n - 1] = carried[n - 1];
-  ParameterMatrix cov = ParameterMatrix::Zero(p, p);
-  Coefficient lambda = Coefficient::Zero(p, 6);
-  Mat6 next_transition = Mat6::Identity();  // A_{j+1} = (I - K_{j+1} H) F_{j+1}
-  for (std::size_t j = n; j-- > 0;) {
+  gain_.assign(n, Gain::Zero());
+  transition_.assign(n, Mat6::Identity());
+  smoother_gain_.assign(n, Mat6::Zero());
+  smoother_rest_.assign(n, Mat6::Identity());
+  process_.assign(n, Mat6::Zero());
+  for (std::size_t j = 1; j < n; ++j) {
     const Mat6& p_pred = pass.predicted_cov[j];
-    Mat6 i_kh = Mat6::Identity();
-    Gain gain = Gain::Zero();
-    if (j > 0) {
-      const Eigen::Matrix<double, 3, 6> hp = h * p_pred;
-      gain = (hp * h.transpose() + r_meas).ldlt().solve(hp).transpose();
-      i_kh -= gain * h;
-    }
-    if (j + 1 < n) {
-      lambda = e_coeff[j] + lambda * next_transition;
-    } else {
-      lambda = e_coeff[j];
-    }
-    if (j == 0) {
-      cov.noalias() += lambda * pass.filtered_cov[0] * lambda.transpose();
-      break;
-    }
-    next_transition = i_kh * pass.transition[j];
-    const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3> on_plot = lambda * gain;
-    cov.noalias() += on_plot * r_meas * on_plot.transpose();
-    const Mat6 q =
-        p_pred - pass.transition[j] * pass.filtered_cov[j - 1] * pass.transition[j].transpose();
-    const Coefficient on_process = carried[j - 1] - lambda * i_kh;
-    cov.noalias() += on_process * q * on_process.transpose();
+    const Mat6& f = pass.transition[j];
+    const Eigen::Matrix<double, 3, 6> hp = h * p_pred;
+    gain_[j] = (hp * h.transpose() + plot_covariance_).ldlt().solve(hp).transpose();
+    transition_[j] = (Mat6::Identity() - gain_[j] * h) * f;
+    // C_{j-1} = P_{j-1|j-1} F_j^T P_{j|j-1}^-1, and what the smoother leaves of e_{j-1}.
+    smoother_gain_[j - 1] = p_pred.ldlt().solve(f * pass.filtered_cov[j - 1]).transpose();
+    smoother_rest_[j - 1] = Mat6::Identity() - smoother_gain_[j - 1] * f;
+    process_[j] = p_pred - f * pass.filtered_cov[j - 1] * f.transpose();
   }
-  return cov;
+}
+
+// The smoother folded into the filter's errors in a sweep forwards (E_j), the filter into the
+// noises in a sweep backwards (uncertainty.cc header).
+ParameterMatrix RtsPropagation::Covariance(std::span<const Influence> b) const {
+  const std::size_t n = b.size();
+  const int p = static_cast<int>(b[0].rows());
+  if (n == 1) return b[0] * plot_covariance_ * b[0].transpose();
+  // on_e[j] = E_j, the coefficient of the filter's e_j; carried[j] = nu_j C_j (nu_j that of
+  // e^s_j once the later samples are folded in), which the process noise v_{j+1} also meets.
+  std::vector<Coefficient> on_e(n), carried(n);
+  Coefficient nu = OnState(b[0]);
+  for (std::size_t j = 0; j + 1 < n; ++j) {
+    on_e[j] = nu * smoother_rest_[j];
+    carried[j] = nu * smoother_gain_[j];
+    nu = OnState(b[j + 1]) + carried[j];
+  }
+  on_e[n - 1] = nu;
+  ParameterMatrix cov = ParameterMatrix::Zero(p, p);
+  Coefficient lambda = on_e[n - 1];
+  for (std::size_t j = n - 1;; --j) {
+    if (j + 1 < n) lambda = on_e[j] + lambda * transition_[j + 1];
+    if (j == 0) {
+      cov.noalias() += lambda * first_covariance_ * lambda.transpose();
+      return cov;
+    }
+    const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3> on_plot =
+        lambda * gain_[j];
+    cov.noalias() += on_plot * plot_covariance_ * on_plot.transpose();
+    Mat6 i_kh = Mat6::Identity();
+    for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= gain_[j].col(c);
+    const Coefficient on_process = carried[j - 1] - lambda * i_kh;
+    cov.noalias() += on_process * process_[j] * on_process.transpose();
+  }
+}
+
+namespace {
+
+// Every sample's influence, H growing by them.
+std::vector<Influence> Influences(SampleLinearisation* lin, std::size_t n, int p,
+                                  const StopRequested* stop, ParameterMatrix* h) {
+  std::vector<Influence> b(n, Influence(p, 3));
+  for (std::size_t k = 0; k < n; ++k) {
+    PollStop(stop, k);
+    lin->Add(k, h, &b[k]);
+  }
+  return b;
+}
+
+Uncertainty Sandwiched(UncertaintyMethod method, const ParameterMatrix& h,
+                       const ParameterMatrix& meat) {
+  const ParameterMatrix h_inverse = h.ldlt().solve(ParameterMatrix::Identity(h.rows(), h.cols()));
+  return {.method = method, .covariance = h_inverse * meat * h_inverse};
+}
+
+// Cov(sum_j B_j ds_j) through a smoother of the tracks' own rebuilt pass.
+std::optional<ParameterMatrix> PropagateRts(const FitTrack& t, const std::vector<Influence>& b,
+                                            const TrackerOptions& tracker) {
+  if (t.radar.size() == 1)
+    return ParameterMatrix(b[0] * PlotCovariance(tracker.noise) * b[0].transpose());
+  const std::optional<FilterPass> pass = RebuildPass(t, tracker);
+  if (!pass) return std::nullopt;
+  return RtsPropagation(*pass, tracker.noise).Covariance(b);
 }
 
 }  // namespace
@@ -288,12 +319,8 @@ Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const
     }
     std::optional<ParameterMatrix> c;
     if (rts) {
-      std::vector<Influence> influence(t.radar.size(), Influence(p, 3));
-      for (std::size_t k = 0; k < t.radar.size(); ++k) {
-        PollStop(&options.stop_requested, k);
-        lin.Add(k, &h, &influence[k]);
-      }
-      c = PropagateRts(t, influence, tracker);
+      c = PropagateRts(t, Influences(&lin, t.radar.size(), p, &options.stop_requested, &h),
+                       tracker);
     } else {
       c = PropagateForward(&lin, t, tracker, p, &options.stop_requested, &h);
     }
@@ -304,10 +331,21 @@ Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const
     if (!(residuals > p)) return {};
     meat *= residuals / (residuals - p);
   }
-  const ParameterMatrix h_inverse = h.ldlt().solve(ParameterMatrix::Identity(p, p));
-  return {
-      .method = propagate ? UncertaintyMethod::kSmootherPropagation : UncertaintyMethod::kSandwich,
-      .covariance = h_inverse * meat * h_inverse};
+  return Sandwiched(
+      propagate ? UncertaintyMethod::kSmootherPropagation : UncertaintyMethod::kSandwich, h, meat);
+}
+
+Uncertainty RtsUncertainty(const Orientation& nominal, std::span<const FitTrack> tracks,
+                           std::span<const RtsPropagation* const> propagation, const Columns& cols,
+                           const FullBias& theta, const LossFunction& loss) {
+  const ModelPoint m = MakeModelPoint(nominal, theta);
+  const int p = cols.count;
+  ParameterMatrix h = ParameterMatrix::Zero(p, p), meat = ParameterMatrix::Zero(p, p);
+  for (std::size_t i = 0; i < tracks.size(); ++i) {
+    SampleLinearisation lin(m, cols, tracks[i], loss);
+    meat += propagation[i]->Covariance(Influences(&lin, tracks[i].radar.size(), p, nullptr, &h));
+  }
+  return Sandwiched(UncertaintyMethod::kSmootherPropagation, h, meat);
 }
 
 void PaperUncertaintySums::AddRaw(const Biconic& z, const Vec3& reference_m) {

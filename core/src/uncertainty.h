@@ -55,6 +55,31 @@ class PaperUncertaintySums {
   std::vector<S> s_;  // per track: Cov(its share of vec Z, its filter's current error)
 };
 
+// The RTS smoother's linearisation over a forward pass, reusable for every prefix of it (the
+// smoother over [0, T] has the same gains for every T): P x 3 influences B_j of the first
+// b.size() entries give Cov(sum_j B_j ds_j).
+class RtsPropagation {
+ public:
+  using Influence = Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3>;
+  RtsPropagation(const FilterPass& pass, const MeasurementNoise& noise);
+  ParameterMatrix Covariance(std::span<const Influence> b) const;
+
+ private:
+  using Mat6 = Eigen::Matrix<double, 6, 6>;
+  Eigen::Matrix3d plot_covariance_;
+  Mat6 first_covariance_;
+  std::vector<Eigen::Matrix<double, 6, 3>> gain_;    // K_j
+  std::vector<Mat6> transition_;                     // A_j = (I - K_j H) F_j
+  std::vector<Mat6> smoother_gain_, smoother_rest_;  // C_j, I - C_j F_{j+1}
+  std::vector<Mat6> process_;                        // Q_j
+};
+
+// The smoothed tracks' uncertainty at theta through each track's RtsPropagation (the Monte Carlo,
+// which has the filter's passes): as PositionSpaceUncertainty for kRtsSmoother.
+Uncertainty RtsUncertainty(const Orientation& nominal, std::span<const FitTrack> tracks,
+                           std::span<const RtsPropagation* const> propagation, const Columns& cols,
+                           const FullBias& theta, const LossFunction& loss);
+
 // Sets covariance, stddev and the method in *out; with kNone they are zero and the correlation is
 // left as the route made it (from the Gauss-Newton matrix).
 void ApplyUncertainty(const Uncertainty& u, FitSummary* out);
