@@ -53,7 +53,7 @@ Result<v1::FitResponse> FitExtendedModel(const v1::FitRequest& request,
   for (const auto& track : request.tracks()) tracks.push_back(ToCore(track));
   auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
   if (!summary.ok()) return NameSampleError(summary.status(), request);
-  return ToProto(*summary, tracks);
+  return ToProto(*summary, tracks, request.options());
 }
 
 // The paper's model reads the columns in place, no copy of the samples, and checks each sample's
@@ -70,7 +70,7 @@ Result<v1::FitResponse> FitPaperModel(const v1::FitRequest& request,
   for (const auto& track : request.tracks()) tracks.push_back(ColumnsOf(track));
   auto summary = core::Fit(ToCore(request.nominal()), tracks, options);
   if (!summary.ok()) return NameSampleError(summary.status(), request);
-  return ToProto(*summary, {});
+  return ToProto(*summary, {}, request.options());
 }
 
 // Draws the random targets unless the request gives them; kFailedPrecondition when too few stay

@@ -1,6 +1,7 @@
 #include "api/convert.h"
 
 #include <span>
+#include <string_view>
 
 namespace radalign::api::internal {
 
@@ -78,6 +79,68 @@ core::MeasurementNoise ToCore(const v1::NoiseModel& n) {
           .sigma_sin_phi_h = n.sigma_sin_phi_h()};
 }
 
+namespace {
+
+// How the tracks were made (FitOptions.input, tracks_smoothed_by); validation refuses a smoother
+// declared for raw plots.
+core::SampleOrigin SampleOrigin(const v1::FitOptions& o) {
+  if (o.input() == v1::RAW) return core::SampleOrigin::kRaw;
+  switch (o.tracks_smoothed_by()) {
+    case v1::SMOOTHER_FORWARD_FILTER:
+      return core::SampleOrigin::kForwardFilter;
+    case v1::SMOOTHER_RTS:
+      return core::SampleOrigin::kRtsSmoother;
+    default:
+      return core::SampleOrigin::kUnknownSmoother;
+  }
+}
+
+// The warnings of a response without a stddev. Stable texts: clients may match them, and the
+// tests hold them exactly.
+constexpr std::string_view kWarningSmootherUnknown =
+    "bias_stddev: not reported: the tracks are smoothed (options.input SMOOTHED) and "
+    "options.tracks_smoothed_by does not say by what; a smoothed track's errors are correlated "
+    "along it, so the residuals do not give the estimate's uncertainty. Declare "
+    "options.tracks_smoothed_by and options.noise (the raw plots' noise), or send raw plots with "
+    "options.input RAW";
+constexpr std::string_view kWarningSmootherWithoutNoise =
+    "bias_stddev: not reported: options.tracks_smoothed_by declares the smoother, but "
+    "options.noise does not give the raw plots' noise behind it, which the uncertainty is "
+    "propagated from. Add options.noise (sigma_range_m, sigma_sin_phi_b, sigma_sin_phi_h)";
+// Declared in full, or raw plots, and still none: core could not compute it (a declared smoother
+// that cannot be rebuilt on a track starting at the edge of the biconic domain, or no more
+// residuals than estimated parameters).
+constexpr std::string_view kWarningNotComputable =
+    "bias_stddev: not reported: the uncertainty cannot be computed from these tracks (a track "
+    "that starts at the edge of the biconic domain, where the declared smoother cannot be "
+    "rebuilt, or no more residuals than estimated parameters)";
+
+bool Declared(core::SampleOrigin s) {
+  return s == core::SampleOrigin::kForwardFilter || s == core::SampleOrigin::kRtsSmoother;
+}
+
+// The schema's numbers are core's (UNCERTAINTY_NONE = kNone = 0).
+static_assert(v1::UNCERTAINTY_NONE == static_cast<int>(core::UncertaintyMethod::kNone));
+static_assert(v1::FISHER_INFORMATION ==
+              static_cast<int>(core::UncertaintyMethod::kFisherInformation));
+static_assert(v1::SANDWICH == static_cast<int>(core::UncertaintyMethod::kSandwich));
+static_assert(v1::SMOOTHER_PROPAGATION ==
+              static_cast<int>(core::UncertaintyMethod::kSmootherPropagation));
+static_assert(v1::UncertaintyMethod_ARRAYSIZE == 4);
+
+v1::UncertaintyMethod MethodOf(core::UncertaintyMethod m) {
+  return static_cast<v1::UncertaintyMethod>(m);
+}
+
+}  // namespace
+
+std::string_view NoUncertaintyWarning(const v1::FitOptions& o) {
+  const core::SampleOrigin origin = SampleOrigin(o);
+  if (origin == core::SampleOrigin::kUnknownSmoother) return kWarningSmootherUnknown;
+  if (Declared(origin) && !o.has_noise()) return kWarningSmootherWithoutNoise;
+  return kWarningNotComputable;
+}
+
 // The one core::FitOptions: its member defaults are the documented defaults of the zero fields.
 // The wire's step and tolerance are the paper's Nelder-Mead's; its evaluation budget bounds both
 // Nelder-Mead drivers.
@@ -87,7 +150,14 @@ core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals) {
   out.solver = ToCore(o.solver());
   out.loss = ToCore(o.loss());
   out.loss_scale = o.loss_scale();  // 0: picked from the data
-  if (o.has_noise()) out.noise = ToCore(o.noise());
+  // A declared smoother keeps the fit in position space: noise is then the raw noise behind it.
+  out.samples = SampleOrigin(o);
+  if (o.has_noise()) {
+    (Declared(out.samples) ? out.smoother_noise : out.noise) = ToCore(o.noise());
+  }
+  if (o.process_noise_m2_per_s3() > 0.0) {
+    out.smoother_process_noise_m2_per_s3 = o.process_noise_m2_per_s3();
+  }
   if (o.initial_step_rad() > 0.0) out.paper_initial_step_rad = o.initial_step_rad();
   if (o.x_tolerance_rad() > 0.0) out.paper_x_tolerance_rad = o.x_tolerance_rad();
   if (o.max_evaluations() > 0) {
@@ -161,6 +231,12 @@ void ToProto(const core::FitTrack& t, v1::Track* out) {
   }
 }
 
+void ToProto(const core::MeasurementNoise& n, v1::NoiseModel* out) {
+  out->set_sigma_range_m(n.sigma_range_m);
+  out->set_sigma_sin_phi_b(n.sigma_sin_phi_b);
+  out->set_sigma_sin_phi_h(n.sigma_sin_phi_h);
+}
+
 void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
   track->set_target_id(t.target_id);
   track->set_samples(static_cast<std::uint32_t>(t.samples));
@@ -176,10 +252,17 @@ void ToProto(const core::TrackResidual& t, v1::TrackResidual* track) {
 // The one summary. The paper's fit without the extended report fills the paper's fields only;
 // with it, the paper's fields keep their meaning (the angles among the estimates, zero for an
 // angle that is held). `tracks` are the request's, for the outliers' stamps (extended only).
-v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks) {
+v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks,
+                        const v1::FitOptions& options) {
   v1::FitResponse out;
   ToProto(core::AngleBias(s.value.head<3>()), out.mutable_bias());
-  ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
+  out.set_uncertainty(MethodOf(s.uncertainty));
+  // An unknown uncertainty is no message at all, not zeros that read as a perfect fit.
+  if (s.uncertainty == core::UncertaintyMethod::kNone) {
+    out.add_warnings(std::string(NoUncertaintyWarning(options)));
+  } else {
+    ToProto(core::AngleBias(s.stddev.head<3>()), out.mutable_bias_stddev());
+  }
   ToProto(s.corrected, out.mutable_corrected());
   out.set_rms_before_m(s.rms_before_m);
   out.set_rms_after_m(s.rms_after_m);
@@ -288,6 +371,11 @@ core::Scenario ToCoreScenario(const v1::SimulateRequest& request,
   return scenario;
 }
 
+double ProcessNoise(const v1::SimulateRequest& r) {
+  return r.process_noise_m2_per_s3() > 0.0 ? r.process_noise_m2_per_s3()
+                                           : core::TrackerOptions{}.process_noise_m2_per_s3;
+}
+
 core::MonteCarloOptions ToCoreMonteCarlo(const v1::SimulateRequest& request,
                                          const SimulateSettings& settings) {
   core::MonteCarloOptions options;
@@ -296,9 +384,7 @@ core::MonteCarloOptions ToCoreMonteCarlo(const v1::SimulateRequest& request,
   options.report_times_s.assign(request.report_times_s().begin(), request.report_times_s().end());
   if (options.report_times_s.empty()) options.report_times_s = {settings.duration_s};
   options.source = Source(request);
-  if (request.process_noise_m2_per_s3() > 0.0) {
-    options.tracker.process_noise_m2_per_s3 = request.process_noise_m2_per_s3();
-  }
+  options.tracker.process_noise_m2_per_s3 = ProcessNoise(request);
   options.fit = ToCore(request.fit());
   return options;
 }
@@ -316,8 +402,35 @@ void ToProto(const core::RmsPoint& p, v1::RmsPoint* point) {
     stats->set_mean_error(e.mean_error);
     stats->set_crlb_stddev(e.crlb_stddev);
     stats->set_efficiency(e.efficiency);
+    stats->set_mean_reported_stddev(e.mean_reported_stddev);
+    stats->set_coverage_1sigma(e.coverage_1sigma);
+    stats->set_coverage_2sigma(e.coverage_2sigma);
+  }
+  // Absent, not zeros, when the fits report no stddev (FitResponse.uncertainty UNCERTAINTY_NONE).
+  if (!p.mean_reported_stddev.isZero(0.0)) {
+    ToProto(p.mean_reported_stddev, point->mutable_mean_reported_stddev());
+    ToProto(p.coverage_1sigma, point->mutable_coverage_1sigma());
+    ToProto(p.coverage_2sigma, point->mutable_coverage_2sigma());
   }
 }
+
+namespace {
+
+// Run 0's tracks were made by Simulate's own smoother from the scenario's noise: the Fit request
+// says so, as RunMonteCarlo's fits do, unless the request fits the smoothed tracks by maximum
+// likelihood (fit.noise) or fits raw plots.
+v1::FitOptions FitRequestOptions(const v1::SimulateRequest& request,
+                                 const core::Scenario& scenario) {
+  v1::FitOptions out = request.fit();
+  if (out.input() != v1::SMOOTHED || out.has_noise()) return out;
+  out.set_tracks_smoothed_by(request.smoother() == v1::RTS_SMOOTHER ? v1::SMOOTHER_RTS
+                                                                    : v1::SMOOTHER_FORWARD_FILTER);
+  out.set_process_noise_m2_per_s3(ProcessNoise(request));
+  ToProto(scenario.noise, out.mutable_noise());
+  return out;
+}
+
+}  // namespace
 
 v1::SimulateResponse ToProto(const v1::SimulateRequest& request, const SimulateSettings& settings,
                              const core::Scenario& scenario, const core::MonteCarloResult& result) {
@@ -336,7 +449,7 @@ v1::SimulateResponse ToProto(const v1::SimulateRequest& request, const SimulateS
   }
   v1::FitRequest* fit_request = out.mutable_fit_request();
   *fit_request->mutable_nominal() = request.nominal();
-  *fit_request->mutable_options() = request.fit();
+  *fit_request->mutable_options() = FitRequestOptions(request, scenario);
   for (const core::FitTrack& track : first.fit_tracks) ToProto(track, fit_request->add_tracks());
   out.set_monte_carlo_runs(settings.runs);
   return out;

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "api/error.h"
@@ -31,6 +32,10 @@ v1::Parameter ToProto(core::Parameter p);
 core::Solver ToCore(v1::Solver s);
 core::Loss ToCore(v1::Loss l);
 core::MeasurementNoise ToCore(const v1::NoiseModel& n);
+// The warning of a response without a stddev (core's UncertaintyMethod::kNone), by what the
+// request's options declared: why, and what the caller can add.
+std::string_view NoUncertaintyWarning(const v1::FitOptions& o);
+
 // The fit's options; zero fields keep core's defaults, and core decides whether they are the
 // paper's model (core::FitOptions::IsPaperModel).
 core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals = false);
@@ -44,8 +49,11 @@ void ToProto(const core::AngleBias& b, v1::Bias* out);
 void ToProto(const core::Vec3& v, v1::SiteVector* out);
 void ToProto(const core::FitTrack& t, v1::Track* out);
 void ToProto(const core::TrackResidual& t, v1::TrackResidual* track);
-// `tracks` are the fit's input, for the outliers' target ids and times (the extended report only).
-v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks);
+void ToProto(const core::MeasurementNoise& n, v1::NoiseModel* out);
+// `tracks` are the fit's input, for the outliers' target ids and times (the extended report only);
+// `options` the request's, for the warning of a response without a stddev.
+v1::FitResponse ToProto(const core::FitSummary& s, std::span<const core::FitTrack> tracks,
+                        const v1::FitOptions& options);
 void ToProto(const core::RmsPoint& p, v1::RmsPoint* point);
 void ToProto(const std::string& target_id, const core::TargetSeries& series,
              const core::SmoothedTrack& estimate, v1::SimulatedTrack* out);
@@ -65,6 +73,8 @@ struct SimulateSettings {
   std::uint32_t runs = kDefaultRuns;
 };
 SimulateSettings Settings(const v1::SimulateRequest& r);
+// The tracker's q: the request's, or core's default 1e-6 m^2/s^3.
+double ProcessNoise(const v1::SimulateRequest& r);
 
 core::TrackSource Source(const v1::SimulateRequest& r);
 

@@ -174,6 +174,26 @@ MaybeError CheckParameters(std::string_view path,
   return std::nullopt;
 }
 
+// tracks_smoothed_by says how SMOOTHED tracks were made, and process_noise_m2_per_s3 is that
+// smoother's q: neither means anything without the other's context.
+MaybeError CheckDeclaredSmoother(std::string_view path, const v1::FitOptions& o) {
+  const std::string smoother_path = Field(path, "tracks_smoothed_by");
+  if (!v1::TracksSmoothedBy_IsValid(o.tracks_smoothed_by())) {
+    return Invalid(smoother_path, "unknown value " + std::to_string(o.tracks_smoothed_by()));
+  }
+  if (o.input() == v1::RAW && o.tracks_smoothed_by() != v1::SMOOTHER_UNKNOWN) {
+    return Invalid(smoother_path, "raw plots (" + Field(path, "input") +
+                                      " RAW) are not smoothed; leave it unset, or send the "
+                                      "smoothed tracks with input SMOOTHED");
+  }
+  const std::string q_path = Field(path, "process_noise_m2_per_s3");
+  RADALIGN_RETURN_IF_ERROR(CheckNonNegative(q_path, o.process_noise_m2_per_s3()));
+  if (o.process_noise_m2_per_s3() != 0.0 && o.tracks_smoothed_by() == v1::SMOOTHER_UNKNOWN) {
+    return Invalid(q_path, "is the declared smoother's q; set it only with " + smoother_path);
+  }
+  return std::nullopt;
+}
+
 MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const Limits& limits) {
   // Proto3 enums are open: an unknown number survives parsing and must be refused here.
   if (!v1::Solver_IsValid(o.solver())) {
@@ -205,6 +225,7 @@ MaybeError CheckFitOptions(std::string_view path, const v1::FitOptions& o, const
                                    Num(o.loss_scale()));
   }
   if (o.has_noise()) RADALIGN_RETURN_IF_ERROR(CheckNoise(Field(path, "noise"), o.noise()));
+  RADALIGN_RETURN_IF_ERROR(CheckDeclaredSmoother(path, o));
   // The extended solvers scale their own steps; these two are in radians of the paper's angles.
   if (!ToCore(o).IsPaperModel()) {
     for (const auto& [name, value] :
@@ -487,6 +508,15 @@ std::optional<Error> ValidateSimulateRequest(const v1::SimulateRequest& request,
                              " is over the limit of " + std::to_string(limits.max_simulate_runs));
   }
   RADALIGN_RETURN_IF_ERROR(CheckReportTimes(request, settings, limits));
+  // Simulate's tracks come from its own smoother, and its fit_request declares it.
+  if (request.fit().tracks_smoothed_by() != v1::SMOOTHER_UNKNOWN) {
+    return Invalid("fit.tracks_smoothed_by",
+                   "Simulate smooths its tracks itself (smoother); leave it unset");
+  }
+  if (request.fit().process_noise_m2_per_s3() != 0.0) {
+    return Invalid("fit.process_noise_m2_per_s3",
+                   "Simulate's tracker q is process_noise_m2_per_s3; leave it unset");
+  }
   RADALIGN_RETURN_IF_ERROR(CheckFitOptions("fit", request.fit(), limits));
   if (!v1::Smoother_IsValid(request.smoother())) {
     return Invalid("smoother", "unknown value " + std::to_string(request.smoother()));

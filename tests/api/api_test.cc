@@ -35,6 +35,18 @@ using testing::kNoisyTol_arcsec;
 constexpr double kFigureRelTol = 1e-6;  // samples, RMS before and after against the vectors
 constexpr double kNoiselessRmsAfter_m = 1e-6;
 
+// The warnings of a response without a stddev, exactly: clients may match them.
+constexpr char kWarningSmootherUnknown[] =
+    "bias_stddev: not reported: the tracks are smoothed (options.input SMOOTHED) and "
+    "options.tracks_smoothed_by does not say by what; a smoothed track's errors are correlated "
+    "along it, so the residuals do not give the estimate's uncertainty. Declare "
+    "options.tracks_smoothed_by and options.noise (the raw plots' noise), or send raw plots with "
+    "options.input RAW";
+constexpr char kWarningSmootherWithoutNoise[] =
+    "bias_stddev: not reported: options.tracks_smoothed_by declares the smoother, but "
+    "options.noise does not give the raw plots' noise behind it, which the uncertainty is "
+    "propagated from. Add options.noise (sigma_range_m, sigma_sin_phi_b, sigma_sin_phi_h)";
+
 const core::Orientation kNominal = {0.0, 0.0, 30 * core::kRadPerDeg, 15 * core::kRadPerDeg};
 const core::AngleBias kTrueBias = core::AngleBias(100.152, -50.565, -415.685) / core::kArcsecPerRad;
 
@@ -236,6 +248,35 @@ TEST(ApiValidation, EachFitRuleNamesTheField) {
          r.mutable_options()->mutable_noise()->set_sigma_sin_phi_h(kInf);
        },
        "options.noise.sigma_sin_phi_h: must be finite"},
+      // The declared smoother (uncertainty).
+      {"raw plots declared smoothed",
+       [](auto& r) {
+         r.mutable_options()->set_input(v1::RAW);
+         r.mutable_options()->set_tracks_smoothed_by(v1::SMOOTHER_RTS);
+       },
+       "options.tracks_smoothed_by: raw plots (options.input RAW) are not smoothed; leave it "
+       "unset, or send the smoothed tracks with input SMOOTHED"},
+      {"unknown smoother",
+       [](auto& r) {
+         r.mutable_options()->set_tracks_smoothed_by(static_cast<v1::TracksSmoothedBy>(3));
+       },
+       "options.tracks_smoothed_by: unknown value 3"},
+      {"negative process noise",
+       [](auto& r) {
+         r.mutable_options()->set_tracks_smoothed_by(v1::SMOOTHER_FORWARD_FILTER);
+         r.mutable_options()->set_process_noise_m2_per_s3(-1.0);
+       },
+       "options.process_noise_m2_per_s3: must be >= 0, got -1"},
+      {"NaN process noise",
+       [](auto& r) {
+         r.mutable_options()->set_tracks_smoothed_by(v1::SMOOTHER_RTS);
+         r.mutable_options()->set_process_noise_m2_per_s3(kNaN);
+       },
+       "options.process_noise_m2_per_s3: must be finite, got nan"},
+      {"process noise without a smoother",
+       [](auto& r) { r.mutable_options()->set_process_noise_m2_per_s3(1e-4); },
+       "options.process_noise_m2_per_s3: is the declared smoother's q; set it only with "
+       "options.tracks_smoothed_by"},
   };
   for (const FitCase& c : cases) {
     v1::FitRequest request = ValidFitRequest();
@@ -413,6 +454,13 @@ TEST(ApiValidation, EachSimulateRuleNamesTheField) {
        "fit.input: unknown value 4"},
       {"unknown smoother", [](auto& r) { r.set_smoother(static_cast<v1::Smoother>(3)); },
        "smoother: unknown value 3"},
+      {"fit declares a smoother",
+       [](auto& r) { r.mutable_fit()->set_tracks_smoothed_by(v1::SMOOTHER_RTS); },
+       "fit.tracks_smoothed_by: Simulate smooths its tracks itself (smoother); leave it unset"},
+      {"fit gives a process noise",
+       [](auto& r) { r.mutable_fit()->set_process_noise_m2_per_s3(1e-4); },
+       "fit.process_noise_m2_per_s3: Simulate's tracker q is process_noise_m2_per_s3; leave it "
+       "unset"},
       // Extended model: the injected truth and the fit's new options.
       {"epsilon_a bias NaN", [](auto& r) { r.set_true_bias_epsilon_a_rad(kNaN); },
        "true_bias_epsilon_a_rad: must be finite"},
@@ -562,6 +610,15 @@ void ExpectSameBias(const v1::Bias& proto, const core::AngleBias& core, const st
   EXPECT_EQ(proto.beta_a_rad(), core[2]) << what;
 }
 
+// The method by name, and the stddev where there is one: none is no bias_stddev, not zeros.
+void ExpectSameUncertainty(const v1::FitResponse& r, const core::FitSummary& s) {
+  const bool none = s.uncertainty == core::UncertaintyMethod::kNone;
+  EXPECT_EQ(v1::UncertaintyMethod_Name(r.uncertainty()),
+            none ? "UNCERTAINTY_NONE" : core::UncertaintyMethodName(s.uncertainty));
+  EXPECT_EQ(r.has_bias_stddev(), !none);
+  if (!none) ExpectSameBias(r.bias_stddev(), s.bias_stddev(), "bias_stddev");
+}
+
 // The API must hand core exactly the request's values and return exactly core's result.
 void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions& core_options) {
   const auto api_result = Fit(request);
@@ -573,7 +630,7 @@ void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions&
   const core::FitSummary& s = *core_result;
 
   ExpectSameBias(r.bias(), s.bias(), "bias");
-  ExpectSameBias(r.bias_stddev(), s.bias_stddev(), "bias_stddev");
+  ExpectSameUncertainty(r, s);
   EXPECT_EQ(r.corrected().epsilon_rad(), s.corrected.epsilon_rad);
   EXPECT_EQ(r.corrected().tau_rad(), s.corrected.tau_rad);
   EXPECT_EQ(r.corrected().beta_a_rad(), s.corrected.beta_a_rad);
@@ -608,7 +665,9 @@ void ExpectFitMatchesCore(const v1::FitRequest& request, const core::FitOptions&
 TEST(ApiConversion, FitWithDefaultOptionsMatchesCore) {
   v1::FitRequest request = ValidFitRequest();
   request.set_include_residuals(true);
-  ExpectFitMatchesCore(request, core::FitOptions{});
+  core::FitOptions expected;
+  expected.samples = core::SampleOrigin::kUnknownSmoother;  // input SMOOTHED, by what not said
+  ExpectFitMatchesCore(request, expected);
   const auto response = Fit(request);
   ASSERT_TRUE(response.ok());
   EXPECT_EQ(response->tracks(2).target_id(), "target-2");
@@ -623,6 +682,7 @@ TEST(ApiConversion, FitOptionsReachCore) {
   request.mutable_options()->set_x_tolerance_rad(1e-9);
   request.mutable_options()->set_max_evaluations(25);
   core::FitOptions expected;
+  expected.samples = core::SampleOrigin::kUnknownSmoother;
   expected.paper_initial_step_rad = 2e-3;
   expected.paper_x_tolerance_rad = 1e-9;
   expected.paper_max_evaluations = 25;
@@ -688,6 +748,7 @@ v1::FitRequest ExtendedRequest(const std::vector<core::FitTrack>& tracks) {
     o->add_parameters(p);  // any order; the response lists them in Parameter order
   }
   o->set_solver(v1::LEVENBERG_MARQUARDT);
+  o->set_input(v1::RAW);  // raw plots: maximum likelihood, with the Fisher information's stddev
   o->mutable_noise()->set_sigma_range_m(kPaperNoise.sigma_range_m);
   o->mutable_noise()->set_sigma_sin_phi_b(kPaperNoise.sigma_sin_phi_b);
   o->mutable_noise()->set_sigma_sin_phi_h(kPaperNoise.sigma_sin_phi_h);
@@ -735,6 +796,7 @@ TEST(ApiExtended, FitMatchesCore) {
   ASSERT_EQ(response->warnings_size(), static_cast<int>(s.warnings.size()));
   EXPECT_EQ(response->bias().epsilon_rad(), s.value[0]);
   EXPECT_EQ(response->bias_stddev().beta_a_rad(), s.stddev[2]);
+  EXPECT_EQ(response->uncertainty(), v1::FISHER_INFORMATION);
   EXPECT_EQ(response->corrected().beta_a_rad(), s.corrected.beta_a_rad);
   EXPECT_EQ(response->samples(), 800u);
   EXPECT_EQ(response->termination(), core::TerminationName(s.termination));
@@ -756,7 +818,11 @@ TEST(ApiExtended, DefaultRequestHasExactlyThePaperFields) {
   ASSERT_TRUE(response.ok());
   EXPECT_EQ(response->estimates_size(), 0);
   EXPECT_EQ(response->correlation_size(), 0);
-  EXPECT_EQ(response->warnings_size(), 0);
+  // Smoothed tracks (the default input) made by an undeclared smoother: no stddev, and why.
+  EXPECT_FALSE(response->has_bias_stddev());
+  EXPECT_EQ(response->uncertainty(), v1::UNCERTAINTY_NONE);
+  ASSERT_EQ(response->warnings_size(), 1);
+  EXPECT_EQ(response->warnings(0), kWarningSmootherUnknown);
   EXPECT_EQ(response->outliers_size(), 0);
   EXPECT_EQ(response->flagged_tracks_size(), 0);
   EXPECT_EQ(response->loss_scale(), 0.0);
@@ -850,8 +916,14 @@ TEST(ApiExtended, SimulateReportsEveryEstimatedParameter) {
       EXPECT_EQ(p.mean_error(), want.parameters[i].mean_error);
       EXPECT_EQ(p.crlb_stddev(), want.parameters[i].crlb_stddev);
       EXPECT_EQ(p.efficiency(), p.crlb_stddev() / p.rms_error());
+      EXPECT_EQ(p.mean_reported_stddev(), want.parameters[i].mean_reported_stddev);
+      EXPECT_GT(p.mean_reported_stddev(), 0.0);  // raw plots, maximum likelihood: Fisher
+      EXPECT_EQ(p.coverage_1sigma(), want.parameters[i].coverage_1sigma);
+      EXPECT_EQ(p.coverage_2sigma(), want.parameters[i].coverage_2sigma);
     }
     EXPECT_EQ(got.parameters(1).rms_error(), got.rms_error().tau_rad());
+    ExpectSameBias(got.mean_reported_stddev(), want.mean_reported_stddev, "mean_reported_stddev");
+    ExpectSameBias(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
   }
   // The paper's request has no per-parameter statistics.
   const auto paper = Simulate(SmallSimulateRequest());
@@ -900,6 +972,12 @@ TEST(ApiConversion, SimulateMatchesCore) {
     ExpectSameBias(got.rms_error(), want.rms_error, "rms_error");
     ExpectSameBias(got.mean_error(), want.mean_error, "mean_error");
     ExpectSameBias(got.crlb_stddev(), want.crlb_stddev, "crlb_stddev");
+    // The runs declare their forward filter, so each fit reports a propagated stddev.
+    ASSERT_TRUE(got.has_mean_reported_stddev());
+    ExpectSameBias(got.mean_reported_stddev(), want.mean_reported_stddev, "mean_reported_stddev");
+    ExpectSameBias(got.coverage_1sigma(), want.coverage_1sigma, "coverage_1sigma");
+    ExpectSameBias(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
+    EXPECT_GT(got.mean_reported_stddev().tau_rad(), 0.0);
   }
 
   const core::FirstRun& first = expected->first_run;
@@ -926,6 +1004,242 @@ TEST(ApiConversion, SimulateMatchesCore) {
 
   ASSERT_FALSE(progress.empty());
   EXPECT_EQ(progress.back(), std::make_pair(3, 3));
+}
+
+// --- Uncertainty ---------------------------------------------------------------------------
+
+void SetNoise(const core::MeasurementNoise& n, v1::NoiseModel* out) {
+  out->set_sigma_range_m(n.sigma_range_m);
+  out->set_sigma_sin_phi_b(n.sigma_sin_phi_b);
+  out->set_sigma_sin_phi_h(n.sigma_sin_phi_h);
+}
+
+// The paper's fit of the synthetic tracks, declared as made by `smoother` from kPaperNoise.
+v1::FitRequest DeclaredRequest(v1::TracksSmoothedBy smoother) {
+  v1::FitRequest r = ValidFitRequest();
+  r.mutable_options()->set_tracks_smoothed_by(smoother);
+  SetNoise(kPaperNoise, r.mutable_options()->mutable_noise());
+  return r;
+}
+
+TEST(ApiUncertainty, EachInputKindGivesItsMethodAndTheSameBias) {
+  struct Kind {
+    std::string name;
+    std::function<void(v1::FitOptions&)> declare;
+    v1::UncertaintyMethod method;
+  };
+  const std::vector<Kind> kinds = {
+      {"smoothed, by what not said", [](auto&) {}, v1::UNCERTAINTY_NONE},
+      {"raw plots", [](auto& o) { o.set_input(v1::RAW); }, v1::SANDWICH},
+      {"forward filter and its noise",
+       [](auto& o) {
+         o.set_tracks_smoothed_by(v1::SMOOTHER_FORWARD_FILTER);
+         SetNoise(kPaperNoise, o.mutable_noise());
+       },
+       v1::SMOOTHER_PROPAGATION},
+      {"RTS smoother, its noise and q",
+       [](auto& o) {
+         o.set_tracks_smoothed_by(v1::SMOOTHER_RTS);
+         o.set_process_noise_m2_per_s3(1e-2);
+         SetNoise(kPaperNoise, o.mutable_noise());
+       },
+       v1::SMOOTHER_PROPAGATION},
+      {"declared smoother without its noise",
+       [](auto& o) { o.set_tracks_smoothed_by(v1::SMOOTHER_RTS); }, v1::UNCERTAINTY_NONE},
+  };
+  const auto baseline = Fit(ValidFitRequest());
+  ASSERT_TRUE(baseline.ok()) << baseline.error().message;
+  for (const Kind& k : kinds) {
+    SCOPED_TRACE(k.name);
+    v1::FitRequest request = ValidFitRequest();
+    k.declare(*request.mutable_options());
+    const auto response = Fit(request);
+    ASSERT_TRUE(response.ok()) << response.error().message;
+    EXPECT_EQ(response->uncertainty(), k.method);
+    // Only the uncertainty depends on how the tracks were made: the fit is the paper's.
+    EXPECT_EQ(response->bias().SerializeAsString(), baseline->bias().SerializeAsString());
+    EXPECT_EQ(response->estimates_size(), 0);
+    const bool reported = k.method != v1::UNCERTAINTY_NONE;
+    ASSERT_EQ(response->has_bias_stddev(), reported);
+    if (reported) {
+      EXPECT_GT(response->bias_stddev().epsilon_rad(), 0.0);
+      EXPECT_GT(response->bias_stddev().beta_a_rad(), 0.0);
+      EXPECT_EQ(response->warnings_size(), 0);
+    } else {
+      EXPECT_EQ(response->warnings_size(), 1);
+    }
+  }
+}
+
+TEST(ApiUncertainty, DeclaredSmootherReachesCore) {
+  for (const auto& [smoother, origin] :
+       {std::pair{v1::SMOOTHER_FORWARD_FILTER, core::SampleOrigin::kForwardFilter},
+        std::pair{v1::SMOOTHER_RTS, core::SampleOrigin::kRtsSmoother}}) {
+    SCOPED_TRACE(v1::TracksSmoothedBy_Name(smoother));
+    v1::FitRequest request = DeclaredRequest(smoother);
+    request.mutable_options()->set_process_noise_m2_per_s3(2e-6);
+    core::FitOptions expected;
+    expected.samples = origin;
+    expected.smoother_noise = kPaperNoise;  // not core's noise: the fit stays in position space
+    expected.smoother_process_noise_m2_per_s3 = 2e-6;
+    ExpectFitMatchesCore(request, expected);
+  }
+  // Unset q is core's default, the tracker's 1e-6.
+  core::FitOptions expected;
+  expected.samples = core::SampleOrigin::kRtsSmoother;
+  expected.smoother_noise = kPaperNoise;
+  ExpectFitMatchesCore(DeclaredRequest(v1::SMOOTHER_RTS), expected);
+}
+
+TEST(ApiUncertainty, NoStddevIsNoMessageAndAWarningThatSaysWhatToAdd) {
+  // Maximum likelihood on smoothed tracks of an undeclared smoother (the extended report).
+  v1::FitRequest ml = ValidFitRequest();
+  ml.mutable_options()->set_solver(v1::LEVENBERG_MARQUARDT);
+  SetNoise(kPaperNoise, ml.mutable_options()->mutable_noise());
+  auto response = Fit(ml);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  EXPECT_EQ(response->uncertainty(), v1::UNCERTAINTY_NONE);
+  EXPECT_FALSE(response->has_bias_stddev());
+  ASSERT_EQ(response->estimates_size(), 3);
+  for (const v1::Estimate& e : response->estimates()) EXPECT_EQ(e.stddev(), 0.0);
+  ASSERT_GE(response->warnings_size(), 1);
+  EXPECT_EQ(response->warnings(0), kWarningSmootherUnknown);
+
+  v1::FitRequest without_noise = ValidFitRequest();
+  without_noise.mutable_options()->set_tracks_smoothed_by(v1::SMOOTHER_FORWARD_FILTER);
+  response = Fit(without_noise);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  EXPECT_FALSE(response->has_bias_stddev());
+  ASSERT_EQ(response->warnings_size(), 1);
+  EXPECT_EQ(response->warnings(0), kWarningSmootherWithoutNoise);
+
+  // Over JSON: no biasStddev and no uncertainty (its zero, UNCERTAINTY_NONE, is not printed).
+  const auto json = PrintJson(*response);
+  ASSERT_TRUE(json.ok());
+  EXPECT_EQ(json->find("biasStddev"), std::string::npos) << *json;
+  EXPECT_EQ(json->find("\"uncertainty\""), std::string::npos) << *json;
+}
+
+TEST(ApiUncertainty, DeclaredSmootherNeedsIncreasingStampsNamingTheTrack) {
+  v1::FitRequest one_sample = DeclaredRequest(v1::SMOOTHER_FORWARD_FILTER);
+  v1::Track* track = one_sample.mutable_tracks(1);
+  for (auto* column :
+       {track->mutable_time_s(), track->mutable_range_m(), track->mutable_sin_phi_b(),
+        track->mutable_sin_phi_h(), track->mutable_ref_north_m(), track->mutable_ref_up_m(),
+        track->mutable_ref_east_m()}) {
+    column->Truncate(1);
+  }
+  auto response = Fit(one_sample);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(response.error().message,
+            "tracks[1].time_s: the declared smoother needs a stamp on every sample, >= 2 (1 "
+            "stamps, 1 samples)");
+  // Without the declaration the same tracks are fitted: one sample is a track for the paper.
+  one_sample.mutable_options()->clear_tracks_smoothed_by();
+  one_sample.mutable_options()->clear_noise();
+  EXPECT_TRUE(Fit(one_sample).ok());
+
+  v1::FitRequest repeated = DeclaredRequest(v1::SMOOTHER_RTS);
+  repeated.mutable_tracks(2)->set_time_s(3, repeated.tracks(2).time_s(2));
+  response = Fit(repeated);
+  ASSERT_FALSE(response.ok());
+  EXPECT_EQ(response.error().code, ErrorCode::kInvalidArgument);
+  EXPECT_EQ(response.error().message, "tracks[2].time_s[3]: not after the previous stamp");
+}
+
+// Simulate's fit_request says how its tracks were made, so that fitting it reports the stddev
+// that the Monte Carlo's fits reported on average.
+TEST(ApiUncertainty, SimulateFitRequestDeclaresItsSmoother) {
+  struct Case {
+    std::string name;
+    std::function<void(v1::SimulateRequest&)> mutate;
+    v1::TracksSmoothedBy smoother;
+    double q;
+  };
+  const std::vector<Case> cases = {
+      {"forward filter, the defaults",
+       [](auto& r) {
+         r.clear_noise();
+         r.clear_process_noise_m2_per_s3();
+       },
+       v1::SMOOTHER_FORWARD_FILTER, 1e-6},
+      {"RTS smoother, its q",
+       [](auto& r) {
+         r.set_smoother(v1::RTS_SMOOTHER);
+         r.set_process_noise_m2_per_s3(1e-4);
+       },
+       v1::SMOOTHER_RTS, 1e-4},
+  };
+  for (const Case& c : cases) {
+    SCOPED_TRACE(c.name);
+    v1::SimulateRequest request = SmallSimulateRequest();
+    request.set_monte_carlo_runs(8);
+    request.set_include_tracks(false);
+    c.mutate(request);
+    const auto simulated = Simulate(request);
+    ASSERT_TRUE(simulated.ok()) << simulated.error().message;
+    const v1::FitOptions& o = simulated->fit_request().options();
+    EXPECT_EQ(o.input(), v1::SMOOTHED);
+    EXPECT_EQ(o.tracks_smoothed_by(), c.smoother);
+    EXPECT_EQ(o.process_noise_m2_per_s3(), c.q);
+    EXPECT_EQ(o.noise().sigma_range_m(), 50.0);  // the scenario's: the request's or the default
+    EXPECT_EQ(o.noise().sigma_sin_phi_b(), 0.002);
+    EXPECT_EQ(o.noise().sigma_sin_phi_h(), 0.002);
+
+    const auto fit = Fit(simulated->fit_request());
+    ASSERT_TRUE(fit.ok()) << fit.error().message;
+    EXPECT_EQ(fit->uncertainty(), v1::SMOOTHER_PROPAGATION);
+    ASSERT_TRUE(fit->has_bias_stddev());
+    // Run 0's stddev beside the mean over the runs at the last report time (the whole
+    // duration): the same geometry, so within a factor of 2.
+    const v1::RmsPoint& last = simulated->rms_vs_time(simulated->rms_vs_time_size() - 1);
+    ASSERT_TRUE(last.has_mean_reported_stddev());
+    const auto ratio = [](double got, double mean) { return got / mean; };
+    for (const auto& [got, mean] :
+         {std::pair{fit->bias_stddev().epsilon_rad(), last.mean_reported_stddev().epsilon_rad()},
+          std::pair{fit->bias_stddev().tau_rad(), last.mean_reported_stddev().tau_rad()},
+          std::pair{fit->bias_stddev().beta_a_rad(), last.mean_reported_stddev().beta_a_rad()}}) {
+      EXPECT_GT(ratio(got, mean), 0.5) << got << " vs " << mean;
+      EXPECT_LT(ratio(got, mean), 2.0) << got << " vs " << mean;
+    }
+    // The declaration changes only the stddev: the bias is that of the request's own options.
+    v1::FitRequest undeclared = simulated->fit_request();
+    *undeclared.mutable_options() = request.fit();
+    const auto plain = Fit(undeclared);
+    ASSERT_TRUE(plain.ok()) << plain.error().message;
+    EXPECT_EQ(fit->bias().SerializeAsString(), plain->bias().SerializeAsString());
+  }
+}
+
+TEST(ApiUncertainty, SimulateFitRequestKeepsTheOptionsOfRawPlotsAndMaximumLikelihood) {
+  const std::pair<std::string, std::function<void(v1::SimulateRequest&)>> cases[] = {
+      {"raw plots", [](auto& r) { r.mutable_fit()->set_input(v1::RAW); }},
+      {"maximum likelihood on smoothed tracks",
+       [](auto& r) {
+         r.mutable_fit()->set_solver(v1::LEVENBERG_MARQUARDT);
+         *r.mutable_fit()->mutable_noise() = r.noise();
+       }},
+  };
+  for (const auto& [name, mutate] : cases) {
+    SCOPED_TRACE(name);
+    v1::SimulateRequest request = SmallSimulateRequest();
+    request.set_include_tracks(false);
+    mutate(request);
+    const auto simulated = Simulate(request);
+    ASSERT_TRUE(simulated.ok()) << simulated.error().message;
+    EXPECT_EQ(simulated->fit_request().options().SerializeAsString(),
+              request.fit().SerializeAsString());
+  }
+  // Maximum likelihood on smoothed tracks reports no stddev, so the points carry none.
+  v1::SimulateRequest request = SmallSimulateRequest();
+  cases[1].second(request);
+  const auto simulated = Simulate(request);
+  ASSERT_TRUE(simulated.ok()) << simulated.error().message;
+  EXPECT_FALSE(simulated->rms_vs_time(0).has_mean_reported_stddev());
+  EXPECT_FALSE(simulated->rms_vs_time(0).has_coverage_1sigma());
+  ASSERT_EQ(simulated->rms_vs_time(0).parameters_size(), 3);
+  EXPECT_EQ(simulated->rms_vs_time(0).parameters(0).mean_reported_stddev(), 0.0);
 }
 
 TEST(ApiConversion, TrackInputAndSmootherSelectTheSource) {
@@ -1137,6 +1451,30 @@ void CheckVector(const std::string& name, double bias_tol_arcsec, bool noiseless
     } else {
       EXPECT_LT(RelativeError(response->rms_after_m(), testing::Number(expected, "rmsAfterM")),
                 kFigureRelTol);
+    }
+  }
+}
+
+// The shared vectors' biases do not depend on how the tracks are declared, bit for bit: only
+// the stddev does (and the default, smoothed by an undeclared smoother, reports none).
+TEST(ApiVectors, TheDeclaredOriginChangesOnlyTheStddev) {
+  for (const std::string name : {"fit_noiseless.json", "fit_noisy_raw.json"}) {
+    SCOPED_TRACE(name);
+    const v1::FitRequest request = VectorRequest(testing::LoadJson(testing::VectorPath(name)));
+    const auto plain = Fit(request);
+    ASSERT_TRUE(plain.ok()) << plain.error().message;
+    EXPECT_FALSE(plain->has_bias_stddev());
+    v1::FitRequest raw = request;
+    raw.mutable_options()->set_input(v1::RAW);
+    v1::FitRequest declared = request;
+    declared.mutable_options()->set_tracks_smoothed_by(v1::SMOOTHER_FORWARD_FILTER);
+    SetNoise(kPaperNoise, declared.mutable_options()->mutable_noise());
+    for (const v1::FitRequest& r : {raw, declared}) {
+      const auto response = Fit(r);
+      ASSERT_TRUE(response.ok()) << response.error().message;
+      EXPECT_EQ(response->bias().SerializeAsString(), plain->bias().SerializeAsString());
+      EXPECT_TRUE(response->has_bias_stddev());
+      EXPECT_EQ(response->rms_after_m(), plain->rms_after_m());
     }
   }
 }
