@@ -71,12 +71,25 @@ std::string ParameterLabel(int p) {
                                   : "PARAMETER_" + std::to_string(p);
 }
 
+// Whether the response reports a stddev (else the table leaves the ± and its column out).
+bool HasStddev(const v1::FitResponse& response) {
+  return response.uncertainty() != v1::UNCERTAINTY_NONE;
+}
+
+// "± 1.2345" in a column of `width`, or nothing without a stddev.
+std::string PlusMinus(bool has_stddev, int width, double stddev) {
+  return has_stddev ? Format(" ± %*.4f", width, stddev) : std::string();
+}
+
 void WriteEstimates(const v1::FitResponse& response, std::ostream& out) {
-  out << Format("  %-12s %14s   %12s  %s\n", "parameter", "estimate", "stddev", "unit");
+  const bool stddev = HasStddev(response);
+  out << Format("  %-12s %14s", "parameter", "estimate")
+      << (stddev ? Format("   %12s", "stddev") : "") << "  unit\n";
   for (const auto& e : response.estimates()) {
     const HumanUnit unit = UnitOf(e.parameter());
-    out << Format("  %-12s %14.4f ± %12.4f  %s\n", ParameterLabel(e.parameter()).c_str(),
-                  e.value() * unit.per_wire_unit, e.stddev() * unit.per_wire_unit, unit.name);
+    out << Format("  %-12s %14.4f", ParameterLabel(e.parameter()).c_str(),
+                  e.value() * unit.per_wire_unit)
+        << PlusMinus(stddev, 12, e.stddev() * unit.per_wire_unit) << "  " << unit.name << "\n";
   }
   const int n = response.estimates_size();
   if (n > 1 && response.correlation_size() == n * n) {
@@ -135,23 +148,45 @@ void WriteInjectedTruth(const v1::SimulateRequest& r, std::ostream& out) {
   }
 }
 
-// Every estimated parameter of an extended fit at each report time, in its human unit.
+// Every estimated parameter of an extended fit at each report time, in its human unit; "reported"
+// is the mean stddev its fits reported (0: none).
 void WriteParameterStatistics(const v1::SimulateResponse& response, std::ostream& out) {
   bool header = false;
   for (const auto& p : response.rms_vs_time()) {
     for (const auto& e : p.parameters()) {
       if (!header) {
         out << "Every estimated parameter (efficiency = CRLB / RMS; 1 is efficient):\n";
-        out << Format("%8s  %-12s %12s %12s %12s %10s  %s\n", "time_s", "parameter", "rms", "mean",
-                      "crlb", "efficiency", "unit");
+        out << Format("%8s  %-12s %12s %12s %12s %12s %10s  %s\n", "time_s", "parameter", "rms",
+                      "mean", "crlb", "reported", "efficiency", "unit");
         header = true;
       }
       const HumanUnit unit = UnitOf(e.parameter());
-      out << Format("%8.2f  %-12s %12.4f %12.4f %12.4f %10.4f  %s\n", p.time_s(),
+      out << Format("%8.2f  %-12s %12.4f %12.4f %12.4f %12.4f %10.4f  %s\n", p.time_s(),
                     ParameterLabel(e.parameter()).c_str(), e.rms_error() * unit.per_wire_unit,
                     e.mean_error() * unit.per_wire_unit, e.crlb_stddev() * unit.per_wire_unit,
-                    e.efficiency(), unit.name);
+                    e.mean_reported_stddev() * unit.per_wire_unit, e.efficiency(), unit.name);
     }
+  }
+}
+
+// Three angles in arcseconds, in the table's 9-wide cells.
+std::string AngleCells(const v1::Bias& b) {
+  return Format("%9.3f %9.3f %9.3f", Arcsec(b.epsilon_rad()), Arcsec(b.tau_rad()),
+                Arcsec(b.beta_a_rad()));
+}
+
+// How often the truth lay within 1 and 2 reported stddevs: 68% and 95% when they are honest.
+void WriteCoverage(const v1::SimulateResponse& response, std::ostream& out) {
+  out << "Coverage of the reported stddev, % of runs within 1 and 2 of it (honest: 68, 95):\n";
+  out << Format("%8s | %9s %9s %9s | %9s %9s %9s\n", "time_s", "1s_eps", "1s_tau", "1s_beta",
+                "2s_eps", "2s_tau", "2s_beta");
+  const auto percent = [](const v1::Bias& b) {
+    return Format("%9.1f %9.1f %9.1f", 100.0 * b.epsilon_rad(), 100.0 * b.tau_rad(),
+                  100.0 * b.beta_a_rad());
+  };
+  for (const auto& p : response.rms_vs_time()) {
+    out << Format("%8.2f | %s | %s\n", p.time_s(), percent(p.coverage_1sigma()).c_str(),
+                  percent(p.coverage_2sigma()).c_str());
   }
 }
 
@@ -159,12 +194,15 @@ void WriteParameterStatistics(const v1::SimulateResponse& response, std::ostream
 void WritePaperAngles(const v1::Orientation& nominal, const v1::FitResponse& response,
                       std::ostream& out) {
   const v1::Orientation& corrected = response.corrected();
-  out << Format("  %-10s %14s   %12s  %14s  %16s\n", "angle", "bias [\"]", "stddev [\"]",
-                "nominal [deg]", "corrected [deg]");
-  const auto row = [&out](const char* name, double bias_rad, double stddev_rad, double nominal_rad,
-                          double corrected_rad) {
-    out << Format("  %-10s %14.4f ± %12.4f  %14.7f  %16.7f\n", name, Arcsec(bias_rad),
-                  Arcsec(stddev_rad), nominal_rad * kDegPerRad, corrected_rad * kDegPerRad);
+  const bool stddev = HasStddev(response);
+  out << Format("  %-10s %14s", "angle", "bias [\"]")
+      << (stddev ? Format("   %12s", "stddev [\"]") : "")
+      << Format("  %14s  %16s\n", "nominal [deg]", "corrected [deg]");
+  const auto row = [&out, stddev](const char* name, double bias_rad, double stddev_rad,
+                                  double nominal_rad, double corrected_rad) {
+    out << Format("  %-10s %14.4f", name, Arcsec(bias_rad))
+        << PlusMinus(stddev, 12, Arcsec(stddev_rad))
+        << Format("  %14.7f  %16.7f\n", nominal_rad * kDegPerRad, corrected_rad * kDegPerRad);
   };
   row("epsilon", response.bias().epsilon_rad(), response.bias_stddev().epsilon_rad(),
       nominal.epsilon_rad(), corrected.epsilon_rad());
@@ -172,8 +210,10 @@ void WritePaperAngles(const v1::Orientation& nominal, const v1::FitResponse& res
       corrected.tau_rad());
   row("beta_a", response.bias().beta_a_rad(), response.bias_stddev().beta_a_rad(),
       nominal.beta_a_rad(), corrected.beta_a_rad());
-  out << Format("  %-10s %29s  %14.7f  %16.7f\n", "epsilon_a", "(held at nominal)",
-                nominal.epsilon_a_rad() * kDegPerRad, corrected.epsilon_a_rad() * kDegPerRad);
+  // The bias column alone is too narrow for the whole note.
+  out << Format("  %-10s %*s  %14.7f  %16.7f\n", "epsilon_a", stddev ? 29 : 14,
+                stddev ? "(held at nominal)" : "(held)", nominal.epsilon_a_rad() * kDegPerRad,
+                corrected.epsilon_a_rad() * kDegPerRad);
 }
 
 }  // namespace
@@ -206,6 +246,10 @@ void WriteFitTable(const v1::FitRequest& request, const v1::FitResponse& respons
   }
   out << Format("Evaluations %u, termination %s, condition number %.6g\n", response.evaluations(),
                 response.termination().c_str(), response.condition_number());
+  out << "uncertainty: "
+      << (HasStddev(response) ? v1::UncertaintyMethod_Name(response.uncertainty())
+                              : std::string("none (see warnings)"))
+      << "\n";
   WriteOutliers(response, out);
   for (const auto& w : response.warnings()) out << "Warning: " << w << "\n";
   if (!response.message().empty()) out << response.message() << "\n";
@@ -220,17 +264,25 @@ void WriteSimulateTable(const v1::SimulateRequest& request, const v1::SimulateRe
       "True misalignment (bias before alignment): epsilon %.3f\", tau %.3f\", beta_a %.3f\"\n",
       Arcsec(truth.epsilon_rad()), Arcsec(truth.tau_rad()), Arcsec(truth.beta_a_rad()));
   WriteInjectedTruth(request, out);
-  out << "Bias-estimate error over the runs, arcseconds (CRLB: raw-measurement bound):\n";
-  out << Format("%8s %8s | %9s %9s %9s | %9s %9s %9s | %9s %9s %9s\n", "time_s", "samples",
-                "rms_eps", "rms_tau", "rms_beta", "mean_eps", "mean_tau", "mean_beta", "crlb_eps",
-                "crlb_tau", "crlb_beta");
+  const bool reported =
+      std::any_of(response.rms_vs_time().begin(), response.rms_vs_time().end(),
+                  [](const v1::RmsPoint& p) { return p.has_mean_reported_stddev(); });
+  out << "Bias-estimate error over the runs, arcseconds (CRLB: raw-measurement bound"
+      << (reported ? "; rep: the mean stddev the fits reported" : "") << "):\n";
+  out << Format("%8s %8s | %9s %9s %9s | %9s %9s %9s | %9s %9s %9s", "time_s", "samples", "rms_eps",
+                "rms_tau", "rms_beta", "mean_eps", "mean_tau", "mean_beta", "crlb_eps", "crlb_tau",
+                "crlb_beta")
+      << (reported ? Format(" | %9s %9s %9s", "rep_eps", "rep_tau", "rep_beta") : "") << "\n";
   for (const auto& p : response.rms_vs_time()) {
-    out << Format("%8.2f %8u | %9.3f %9.3f %9.3f | %9.3f %9.3f %9.3f | %9.3f %9.3f %9.3f\n",
-                  p.time_s(), p.samples(), Arcsec(p.rms_error().epsilon_rad()),
-                  Arcsec(p.rms_error().tau_rad()), Arcsec(p.rms_error().beta_a_rad()),
-                  Arcsec(p.mean_error().epsilon_rad()), Arcsec(p.mean_error().tau_rad()),
-                  Arcsec(p.mean_error().beta_a_rad()), Arcsec(p.crlb_stddev().epsilon_rad()),
-                  Arcsec(p.crlb_stddev().tau_rad()), Arcsec(p.crlb_stddev().beta_a_rad()));
+    out << Format("%8.2f %8u | %s | %s | %s", p.time_s(), p.samples(),
+                  AngleCells(p.rms_error()).c_str(), AngleCells(p.mean_error()).c_str(),
+                  AngleCells(p.crlb_stddev()).c_str())
+        << (reported ? " | " + AngleCells(p.mean_reported_stddev()) : "") << "\n";
+  }
+  if (reported) {
+    WriteCoverage(response, out);
+  } else {
+    out << "The fits reported no stddev (uncertainty: none).\n";
   }
   WriteParameterStatistics(response, out);
 }
@@ -243,15 +295,32 @@ std::optional<std::string> WriteFigureCsv(const v1::SimulateResponse& response,
 
   const std::filesystem::path fig4_path = dir / "fig4.csv";
   std::ofstream fig4(fig4_path);
+  // New columns go at the end: bench/plot_figures.py and scripts read these by name or place.
   fig4 << "time_s,samples,rms_eps_arcsec,rms_tau_arcsec,rms_beta_arcsec,mean_eps_arcsec,"
-          "mean_tau_arcsec,mean_beta_arcsec,crlb_eps_arcsec,crlb_tau_arcsec,crlb_beta_arcsec\n";
+          "mean_tau_arcsec,mean_beta_arcsec,crlb_eps_arcsec,crlb_tau_arcsec,crlb_beta_arcsec,"
+          "reported_eps_arcsec,reported_tau_arcsec,reported_beta_arcsec,coverage1_eps,"
+          "coverage1_tau,coverage1_beta,coverage2_eps,coverage2_tau,coverage2_beta\n";
   for (const auto& p : response.rms_vs_time()) {
-    const double cells[] = {
-        Arcsec(p.rms_error().epsilon_rad()),   Arcsec(p.rms_error().tau_rad()),
-        Arcsec(p.rms_error().beta_a_rad()),    Arcsec(p.mean_error().epsilon_rad()),
-        Arcsec(p.mean_error().tau_rad()),      Arcsec(p.mean_error().beta_a_rad()),
-        Arcsec(p.crlb_stddev().epsilon_rad()), Arcsec(p.crlb_stddev().tau_rad()),
-        Arcsec(p.crlb_stddev().beta_a_rad())};
+    const v1::Bias& c1 = p.coverage_1sigma();
+    const v1::Bias& c2 = p.coverage_2sigma();
+    const double cells[] = {Arcsec(p.rms_error().epsilon_rad()),
+                            Arcsec(p.rms_error().tau_rad()),
+                            Arcsec(p.rms_error().beta_a_rad()),
+                            Arcsec(p.mean_error().epsilon_rad()),
+                            Arcsec(p.mean_error().tau_rad()),
+                            Arcsec(p.mean_error().beta_a_rad()),
+                            Arcsec(p.crlb_stddev().epsilon_rad()),
+                            Arcsec(p.crlb_stddev().tau_rad()),
+                            Arcsec(p.crlb_stddev().beta_a_rad()),
+                            Arcsec(p.mean_reported_stddev().epsilon_rad()),
+                            Arcsec(p.mean_reported_stddev().tau_rad()),
+                            Arcsec(p.mean_reported_stddev().beta_a_rad()),
+                            c1.epsilon_rad(),
+                            c1.tau_rad(),
+                            c1.beta_a_rad(),
+                            c2.epsilon_rad(),
+                            c2.tau_rad(),
+                            c2.beta_a_rad()};
     fig4 << Cell(p.time_s()) << ',' << p.samples();
     for (double c : cells) fig4 << ',' << Cell(c);
     fig4 << '\n';

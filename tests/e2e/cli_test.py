@@ -30,6 +30,10 @@ FIG4_COLUMNS = [
     "time_s", "samples", "rms_eps_arcsec", "rms_tau_arcsec", "rms_beta_arcsec",
     "mean_eps_arcsec", "mean_tau_arcsec", "mean_beta_arcsec",
     "crlb_eps_arcsec", "crlb_tau_arcsec", "crlb_beta_arcsec",
+    # added by the uncertainty issue, at the end so that readers by position keep working
+    "reported_eps_arcsec", "reported_tau_arcsec", "reported_beta_arcsec",
+    "coverage1_eps", "coverage1_tau", "coverage1_beta",
+    "coverage2_eps", "coverage2_tau", "coverage2_beta",
 ]
 FIG3_COLUMNS = ["target_id", "kind", "time_s", "range_m", "sin_phi_b", "sin_phi_h"]
 TIMEOUT_S = 300
@@ -128,6 +132,31 @@ class CliTest(unittest.TestCase):
         self.assertIn("-415.685", result.stdout)  # the bias in arcseconds
         self.assertIn("29.88", result.stdout)  # corrected beta_a in degrees
         self.assertIn("condition number", result.stdout)
+
+    def test_fit_table_prints_plus_minus_only_with_a_stddev_and_the_method(self):
+        """Smoothed tracks by an undeclared smoother have no stddev: no ± and no stddev column,
+        the method "none" and the warning; raw plots have the sandwich's."""
+        request = load_vector(os.path.join(VECTORS_DIR, "fit_noisy_raw.json"))["request"]
+        smoothed = run("fit", "--local", "--format", "table", self.write("smoothed.json", request))
+        self.assertEqual(smoothed.returncode, 0, smoothed.stderr)
+        self.assertNotIn("±", smoothed.stdout)
+        self.assertNotIn("stddev", smoothed.stdout.splitlines()[1])  # the table's header
+        self.assertIn("\nuncertainty: none (see warnings)\n", smoothed.stdout)
+        self.assertIn("\nWarning: bias_stddev: not reported: the tracks are smoothed",
+                      smoothed.stdout)
+
+        request["options"] = {"input": "RAW"}
+        raw = run("fit", "--local", "--format", "table", self.write("raw.json", request))
+        self.assertEqual(raw.returncode, 0, raw.stderr)
+        response = json.loads(run("fit", "--local", self.write("raw.json", request)).stdout)
+        self.assertEqual(response["uncertainty"], "SANDWICH")
+        rows = {line.split()[0]: line.split() for line in raw.stdout.splitlines()
+                if "±" in line}
+        self.assertEqual(sorted(rows), ["beta_a", "epsilon", "tau"])
+        self.assertAlmostEqual(float(rows["tau"][3]),
+                               response["biasStddev"]["tauRad"] * ARCSEC_PER_RAD, places=3)
+        self.assertIn("\nuncertainty: SANDWICH\n", raw.stdout)
+        self.assertNotIn("Warning", raw.stdout)
 
     def test_bad_requests_exit_2_naming_the_field(self):
         negative = self.noiseless_request()
@@ -252,6 +281,11 @@ class CliTest(unittest.TestCase):
         misalignment = math.hypot(*PAPER_BIAS_ARCSEC)
         # The paper's floor: alignment at least halves the misalignment.
         self.assertLess(math.hypot(*rms), misalignment / 2, rms)
+        # The runs declare their forward filter: every fit reports a stddev, of the RMS's size.
+        for key in ("eps", "tau", "beta"):
+            ratio = last[f"reported_{key}_arcsec"] / last[f"rms_{key}_arcsec"]
+            self.assertTrue(0.5 < ratio < 2.0, (key, ratio))
+            self.assertTrue(0.0 < last[f"coverage1_{key}"] <= last[f"coverage2_{key}"] <= 1.0)
 
         with open(os.path.join(out_dir, "fig3.csv"), newline="", encoding="utf-8") as f:
             rows = list(csv.reader(f))
@@ -278,7 +312,10 @@ class CliTest(unittest.TestCase):
         self.assertIn("True misalignment", result.stdout)
         self.assertIn("-415.685", result.stdout)
         self.assertIn("crlb_eps", result.stdout)
-        self.assertEqual(len(result.stdout.strip().splitlines()), 4 + 20)
+        self.assertIn("rep_eps", result.stdout)  # the mean reported stddev beside RMS and CRLB
+        # 4 lines and 20 report times, then the coverage's 2 lines and 20 report times.
+        self.assertEqual(len(result.stdout.strip().splitlines()), 4 + 20 + 2 + 20)
+        self.assertIn("Coverage of the reported stddev", result.stdout)
         self.assertTrue(os.path.isfile(os.path.join(out_dir, "fig4.csv")))
 
     def test_printed_request_reruns_as_the_paper(self):
@@ -360,11 +397,12 @@ class CliTest(unittest.TestCase):
                       table.stdout)
         self.assertIn("efficiency", table.stdout)
         rows = [line.split() for line in table.stdout.splitlines()
-                if len(line.split()) == 7 and line.split()[1] in ("RANGE_GAIN", "TAU")]
+                if len(line.split()) == 8 and line.split()[1] in ("RANGE_GAIN", "TAU")]
         self.assertEqual(len(rows), 2)
         gain = rows[1] if rows[1][1] == "RANGE_GAIN" else rows[0]
         self.assertEqual(gain[-1], "ppm")
-        self.assertAlmostEqual(float(gain[5]), stats[4]["efficiency"], places=3)
+        self.assertAlmostEqual(float(gain[5]), stats[4]["meanReportedStddev"] * 1e6, places=3)
+        self.assertAlmostEqual(float(gain[6]), stats[4]["efficiency"], places=3)
 
     def test_bad_extended_fields_exit_2(self):
         request = self.extended_simulate_request()
