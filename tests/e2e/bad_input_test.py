@@ -253,6 +253,64 @@ def sample_cases():
     ]
 
 
+PAPER_NOISE = {"sigmaRangeM": 50.0, "sigmaSinPhiB": 0.002, "sigmaSinPhiH": 0.002}
+
+
+def smoother_cases():
+    """The declared smoother (issue 12): FitOptions.tracks_smoothed_by, process_noise_m2_per_s3,
+    and the stamps that propagating the noise through the smoother needs."""
+    def options(**fields):
+        return lambda request: request.update(options=fields)
+
+    def declared(change):
+        def both(request):
+            request["options"] = {"tracksSmoothedBy": "SMOOTHER_FORWARD_FILTER",
+                                  "noise": PAPER_NOISE}
+            change(request)
+        return both
+
+    def one_sample(request):
+        track = request["tracks"][1]
+        for column, values in track.items():
+            if column != "targetId":
+                track[column] = values[:1]
+
+    def repeated_stamp(request):
+        times = request["tracks"][2]["timeS"]
+        times[7] = times[6]
+
+    bad = "INVALID_ARGUMENT"
+    return [
+        refused("smoother.raw_plots_declared_smoothed",
+                Json(fit_with(options(input="RAW", tracksSmoothedBy="SMOOTHER_RTS"))), 400, bad,
+                "options.tracks_smoothed_by: ", "raw plots (options.input RAW) are not smoothed"),
+        refused("smoother.unknown_value", Json(fit_with(options(tracksSmoothedBy=7))), 400, bad,
+                "options.tracks_smoothed_by: ", "unknown value 7"),
+        refused("smoother.process_noise_negative",
+                Json(fit_with(options(tracksSmoothedBy="SMOOTHER_RTS", processNoiseM2PerS3=-1))),
+                400, bad, "options.process_noise_m2_per_s3: ", "must be >= 0"),
+        refused("smoother.process_noise_nan",
+                Json(fit_with(options(tracksSmoothedBy="SMOOTHER_RTS",
+                                      processNoiseM2PerS3="NaN"))),
+                400, bad, "options.process_noise_m2_per_s3: ", "must be finite"),
+        refused("smoother.process_noise_without_a_smoother",
+                Json(fit_with(options(processNoiseM2PerS3=1e-4))), 400, bad,
+                "options.process_noise_m2_per_s3: ", "set it only with options.tracks_smoothed_by"),
+        refused("smoother.track_of_one_sample", Json(fit_with(declared(one_sample))), 400, bad,
+                "tracks[1].time_s: ", "the declared smoother needs a stamp on every sample"),
+        refused("smoother.stamp_repeated", Json(fit_with(declared(repeated_stamp))), 400, bad,
+                "tracks[2].time_s[7]: ", "not after the previous stamp"),
+        refused("smoother.simulate_fit_declares_a_smoother",
+                Json({"fit": {"tracksSmoothedBy": "SMOOTHER_RTS"}}), 400, bad,
+                "fit.tracks_smoothed_by: ", "Simulate smooths its tracks itself",
+                method="Simulate"),
+        refused("smoother.simulate_fit_process_noise",
+                Json({"fit": {"processNoiseM2PerS3": 1e-4}}), 400, bad,
+                "fit.process_noise_m2_per_s3: ", "Simulate's tracker q is process_noise_m2_per_s3",
+                method="Simulate"),
+    ]
+
+
 def simulate_cases():
     def sim(row_id, request, http, code, *fragments):
         return refused(row_id, Json(request), http, code, *fragments, method="Simulate")
@@ -366,7 +424,8 @@ def protobuf_cases():
 
 
 def all_cases():
-    return body_cases() + sample_cases() + simulate_cases() + protobuf_cases()
+    return (body_cases() + sample_cases() + smoother_cases() + simulate_cases()
+            + protobuf_cases())
 
 
 # ---- the document --------------------------------------------------------------------------------

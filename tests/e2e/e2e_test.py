@@ -376,6 +376,74 @@ class SimulateTest(ServerTestCase):
                            fit.bias.tau_rad - truth.tau_rad, fit.bias.beta_a_rad - truth.beta_a_rad)
         misalignment = math.hypot(truth.epsilon_rad, truth.tau_rad, truth.beta_a_rad)
         self.assertLess(error, misalignment / 2)
+        # The fit_request declares Simulate's own smoother and noise, so its stddev is the
+        # propagated one, of the size the runs reported on average over the whole duration.
+        self.assertEqual(fit.uncertainty, PB.alignment.SMOOTHER_PROPAGATION)
+        mean = over_grpc.rms_vs_time[-1].mean_reported_stddev
+        for key in ("epsilon_rad", "tau_rad", "beta_a_rad"):
+            ratio = getattr(fit.bias_stddev, key) / getattr(mean, key)
+            self.assertTrue(0.5 < ratio < 2.0, (key, ratio))
+
+
+# The warning of a Fit of smoothed tracks whose smoother is not declared (api/convert.cc), exactly.
+UNDECLARED_SMOOTHER_WARNING = (
+    "bias_stddev: not reported: the tracks are smoothed (options.input SMOOTHED) and "
+    "options.tracks_smoothed_by does not say by what; a smoothed track's errors are correlated "
+    "along it, so the residuals do not give the estimate's uncertainty. Declare "
+    "options.tracks_smoothed_by and options.noise (the raw plots' noise), or send raw plots with "
+    "options.input RAW")
+
+
+class UncertaintyTest(ServerTestCase):
+    """The reported stddev is calibrated or absent (issue 12), alike over both transports."""
+
+    def request(self, options=None):
+        request = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["request"]
+        if options is not None:
+            request["options"] = options
+        return request
+
+    def both(self, request):
+        """The gRPC answer and the HTTP body (as JSON), checked to be the same message."""
+        over_grpc = self.grpc_fit(request)
+        reply = self.http_post("/v1/alignment:fit", request)
+        self.assertEqual(reply.status, 200, reply.body)
+        self.assertEqual(json_format.Parse(reply.body, PB.alignment.FitResponse()), over_grpc)
+        return over_grpc, reply.json()
+
+    def test_smoothed_input_with_no_declared_smoother_gives_no_stddev_and_the_warning(self):
+        over_grpc, body = self.both(self.request())
+        self.assertFalse(over_grpc.HasField("bias_stddev"))
+        self.assertEqual(over_grpc.uncertainty, PB.alignment.UNCERTAINTY_NONE)
+        self.assertEqual(list(over_grpc.warnings), [UNDECLARED_SMOOTHER_WARNING])
+        self.assertNotIn("biasStddev", body)
+        self.assertNotIn("uncertainty", body)  # UNCERTAINTY_NONE is the enum's zero
+        self.assertEqual(body["warnings"], [UNDECLARED_SMOOTHER_WARNING])
+
+    def test_a_declared_smoother_and_its_noise_give_the_propagated_stddev(self):
+        noise = load_vector(os.path.join(ARGS.vectors, "fit_noisy_raw.json"))["expected"]["noise"]
+        undeclared, _ = self.both(self.request())
+        for smoother in ("SMOOTHER_FORWARD_FILTER", "SMOOTHER_RTS"):
+            with self.subTest(smoother=smoother):
+                over_grpc, body = self.both(self.request(
+                    {"tracksSmoothedBy": smoother, "processNoiseM2PerS3": 1e-6, "noise": noise}))
+                self.assertEqual(over_grpc.uncertainty, PB.alignment.SMOOTHER_PROPAGATION)
+                self.assertTrue(over_grpc.HasField("bias_stddev"))
+                self.assertEqual(list(over_grpc.warnings), [])
+                self.assertEqual(body["uncertainty"], "SMOOTHER_PROPAGATION")
+                for key in BIAS_KEYS:
+                    self.assertGreater(body["biasStddev"][key], 0.0, key)
+                # Only the stddev depends on the declaration.
+                self.assertEqual(over_grpc.bias, undeclared.bias)
+
+    def test_raw_plots_declared_smoothed_are_refused_on_both_transports(self):
+        request = self.request({"input": "RAW", "tracksSmoothedBy": "SMOOTHER_RTS"})
+        fragments = ("options.tracks_smoothed_by: ", "raw plots (options.input RAW) are not "
+                     "smoothed")
+        self.assert_grpc_error(lambda: self.grpc_fit(request), grpc.StatusCode.INVALID_ARGUMENT,
+                               *fragments)
+        self.assert_http_error(self.http_post("/v1/alignment:fit", request), 400,
+                               "INVALID_ARGUMENT", *fragments)
 
 
 class OperationsTest(ServerTestCase):
@@ -717,7 +785,9 @@ class CliTest(ServerTestCase):
                 result = self.cli("fit", *transport, fit)
                 self.assertEqual(result.returncode, 0, result.stderr)
                 outputs[transport[0]] = result.stdout
-            self.assertIn("biasStddev", outputs["--local"])
+            # Smoothed input (the default) by an undeclared smoother: no stddev, the warning.
+            self.assertNotIn("biasStddev", outputs["--local"])
+            self.assertIn("bias_stddev: not reported", outputs["--local"])
             self.assertEqual(outputs["--grpc"], outputs["--local"])
             self.assertEqual(outputs["--http"], outputs["--local"])
 
