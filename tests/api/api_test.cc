@@ -1120,6 +1120,26 @@ TEST(ApiUncertainty, NoStddevIsNoMessageAndAWarningThatSaysWhatToAdd) {
   EXPECT_EQ(json->find("\"uncertainty\""), std::string::npos) << *json;
 }
 
+// Declared in full and still none: the declared filter cannot be rebuilt on a track whose start,
+// extrapolated one step back, leaves the biconic domain.
+TEST(ApiUncertainty, AStddevThatCannotBeComputedSaysSo) {
+  v1::FitRequest request = DeclaredRequest(v1::SMOOTHER_FORWARD_FILTER);
+  v1::Track* t = request.mutable_tracks(0);
+  for (const auto& [k, sine] : {std::pair{0, 0.705}, std::pair{1, 0.69}}) {
+    t->set_sin_phi_b(k, sine);
+    t->set_sin_phi_h(k, sine);
+  }
+  const auto response = Fit(request);
+  ASSERT_TRUE(response.ok()) << response.error().message;
+  EXPECT_EQ(response->uncertainty(), v1::UNCERTAINTY_NONE);
+  EXPECT_FALSE(response->has_bias_stddev());
+  ASSERT_EQ(response->warnings_size(), 1);
+  EXPECT_EQ(response->warnings(0),
+            "bias_stddev: not reported: the uncertainty cannot be computed from these tracks (a "
+            "track that starts at the edge of the biconic domain, where the declared smoother "
+            "cannot be rebuilt, or no more residuals than estimated parameters)");
+}
+
 TEST(ApiUncertainty, DeclaredSmootherNeedsIncreasingStampsNamingTheTrack) {
   v1::FitRequest one_sample = DeclaredRequest(v1::SMOOTHER_FORWARD_FILTER);
   v1::Track* track = one_sample.mutable_tracks(1);
