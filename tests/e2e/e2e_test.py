@@ -925,9 +925,8 @@ class ShutdownTest(unittest.TestCase):
         if "asan" in sanitizers(server.proc.pid):
             self.skipTest("200 runs under ASan (over 2 min) outlast any drain a test can wait for")
         # Long enough to be in flight when SIGTERM comes (seconds here), short enough to finish
-        # within the drain deadline: about 160 ms of CPU a run since every run's fit propagates
-        # its stddev through the filter (16 ms before).
-        request, over_grpc, over_http = self.simulate_in_flight(server, runs=20)
+        # within the drain deadline.
+        request, over_grpc, over_http = self.simulate_in_flight(server, runs=200)
 
         server.proc.send_signal(signal.SIGTERM)
         self.wait_not_serving()
@@ -940,7 +939,7 @@ class ShutdownTest(unittest.TestCase):
         # Both calls in flight complete, in full.
         response = over_grpc.result(timeout=CALL_TIMEOUT_S)
         self.assertEqual(len(response.rms_vs_time), len(request.report_times_s))
-        self.assertEqual(response.monte_carlo_runs, 20)
+        self.assertEqual(response.monte_carlo_runs, 200)
         reply = over_http.get(timeout=CALL_TIMEOUT_S)
         self.assertIsInstance(reply, HttpReply, reply)
         self.assertEqual(reply.status, 200, reply.body[:500])
