@@ -8,6 +8,11 @@
 //     model 0.14 s. 10^6 samples held 320 MB beside their 126 MB body at the peak: the message
 //     (56 MB), and the JSON parser's own buffers for a body over 16 MiB, about twice the body
 //     (the HTTP adapter adds those, as they follow from the bytes: service/handlers.cc).
+//   The reported uncertainty (fit.h "Uncertainty") was measured later, as ratios on
+//     `radalign simulate --local --threads 1` and bench_core's BM_FitUncertainty against the
+//     same build without it, and scaled onto the figures here: a paper Simulate run 4.9 -> 7.8 ms
+//     (forward filter), 40 -> 95 ms (RTS), 2.3 -> 2.9 ms (raw); a Fit 17 ns a sample, with the
+//     sandwich 57 ns, the forward filter's propagation 1.3 us, the RTS smoother's 2.7-5 us.
 //   Simulate: the paper scenario (4 targets x 1,000 samples, 20 report times): 16 ms a run with
 //     the forward filter, 123 ms with the RTS smoother; LM on raw plots with a noise model and 10
 //     report times 42 ms; {"randomTargets":2,"rateHz":2000} (400,000 samples a run) 4.2 s, 48 MB
@@ -46,6 +51,14 @@ constexpr double kResidualsPerSample_s = 1.1e-6;
 constexpr double kLmWalks = 25;  // LM: typical walks of the samples to convergence
 constexpr double kNelderMeadWalksPerParameter = 150;  // Nelder-Mead: evaluations per parameter
 constexpr int kPaperParameters = 3;
+// The reported uncertainty, per sample: the sandwich's pass (raw plots), and the propagation
+// through a declared forward filter or RTS smoother (the filter rebuilt on the track).
+constexpr double kSandwichPerSample_s = 0.2e-6;
+constexpr double kForwardPropagationPerSample_s = 4e-6;
+constexpr double kRtsPropagationPerSample_s = 15e-6;
+// The RTS propagation holds the rebuilt pass, its gains and two coefficients per sample of the
+// track it is on; the forward filter's holds O(1).
+constexpr double kRtsPropagationBytesPerSample = 4000;
 
 // Simulate: drawing a sample's measurement, the EKF step on it and the running moments, per
 // sample of a run.
@@ -54,6 +67,13 @@ constexpr double kTrackPerSample_s = 3.9e-6;
 constexpr double kSmoothPerSample_s = 2.5e-6;
 // Per run, whatever its size: scenario set-up, the fits' O(1) steps.
 constexpr double kPerRun_s = 20e-6;
+// The Monte Carlo's reported stddev: prefix sums per sample of a run (raw plots, forward filter),
+// and for the RTS smoother its linearisation per sample of a run and its sweeps per sample of
+// each report time's fit.
+constexpr double kRawUncertaintyPerSample_s = 0.5e-6;
+constexpr double kFilteredUncertaintyPerSample_s = 2.4e-6;
+constexpr double kSmoothedUncertaintyPerSample_s = 4e-6;
+constexpr double kSmootherLinearisationBytesPerSample = 1300;
 // Run 0, returned in full: its tracks kept and turned into the answer's messages, per sample.
 constexpr double kRun0PerSample_s = 5.5e-6;
 // Printing one number of the answer.
@@ -102,22 +122,39 @@ std::string Mib(std::int64_t bytes) {
 }  // namespace
 
 RequestCost EstimateCost(const v1::FitRequest& request) {
-  double samples = 0;
-  for (const v1::Track& track : request.tracks()) samples += track.time_s_size();
-  return EstimateFitCost(samples, request.options(), request.include_residuals());
+  double samples = 0, largest = 0;
+  for (const v1::Track& track : request.tracks()) {
+    samples += track.time_s_size();
+    largest = std::max(largest, static_cast<double>(track.time_s_size()));
+  }
+  return EstimateFitCost(samples, request.options(), request.include_residuals(), largest);
 }
 
-RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool include_residuals) {
+RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool include_residuals,
+                            std::optional<double> largest_track) {
   RequestCost cost;
   cost.work_items = static_cast<std::int64_t>(std::min(samples, 9e18));
-  const bool extended = WantsExtendedFit(options);
-  cost.cpu_s = samples * (kDecodePerSample_s + FitPerSample_s(options) +
+  const core::FitOptions fit = internal::ToCore(options);
+  const bool extended = fit.ReportsExtended();
+  // The uncertainty's own pass, on core's copy of the samples (fit.cc WithUncertainty).
+  double uncertainty_s = 0.0, uncertainty_bytes = 0.0;
+  if (!fit.noise && (fit.samples == core::SampleOrigin::kRaw || fit.smoother_noise)) {
+    uncertainty_s = fit.samples == core::SampleOrigin::kRaw ? kSandwichPerSample_s
+                    : fit.samples == core::SampleOrigin::kRtsSmoother
+                        ? kRtsPropagationPerSample_s
+                        : kForwardPropagationPerSample_s;
+    if (!extended) uncertainty_bytes = samples * kExtendedCopyBytesPerSample;
+    if (fit.samples == core::SampleOrigin::kRtsSmoother) {
+      uncertainty_bytes += largest_track.value_or(samples) * kRtsPropagationBytesPerSample;
+    }
+  }
+  cost.cpu_s = samples * (kDecodePerSample_s + FitPerSample_s(options) + uncertainty_s +
                           (include_residuals ? kResidualsPerSample_s : 0.0));
   const double residual_numbers = include_residuals ? samples * kResidualNumbers : 0.0;
   cost.response_bytes = Bytes(kFixedResponseBytes + residual_numbers * kJsonBytesPerNumber);
   cost.working_bytes =
       Bytes(samples * kFitTrackNumbers * kMessageBytesPerNumber +
-            (extended ? samples * kExtendedCopyBytesPerSample : 0.0) +
+            (extended ? samples * kExtendedCopyBytesPerSample : 0.0) + uncertainty_bytes +
             residual_numbers * kMessageBytesPerNumber + kJsonGrowth * cost.response_bytes);
   return cost;
 }
@@ -143,6 +180,20 @@ RequestCost EstimateCost(const v1::SimulateRequest& request) {
   double per_sample_s = kTrackPerSample_s;
   if (refits) per_sample_s += fitted_fraction * FitPerSample_s(request.fit());
   if (smoothed) per_sample_s += fitted_fraction * kSmoothPerSample_s;
+  // The reported stddev (core's DeclaredFit: none for maximum likelihood on smoothed tracks).
+  // With a noise model it is the Fisher information, at no cost.
+  const bool raw = request.fit().input() == v1::RAW;
+  const bool reports = !request.fit().has_noise();
+  if (reports && WantsExtendedFit(request.fit())) {
+    // Each report time's Fit propagates through a rebuilt filter (the sandwich: a pass).
+    per_sample_s += fitted_fraction * (raw        ? kSandwichPerSample_s
+                                       : smoothed ? kRtsPropagationPerSample_s
+                                                  : kForwardPropagationPerSample_s);
+  } else if (reports) {
+    per_sample_s += raw        ? kRawUncertaintyPerSample_s
+                    : smoothed ? fitted_fraction * kSmoothedUncertaintyPerSample_s
+                               : kFilteredUncertaintyPerSample_s;
+  }
   const double numbers =
       per_run * (kFitTrackNumbers + (request.include_tracks() ? kSimulatedTrackNumbers : 0));
   RequestCost cost;
@@ -152,8 +203,10 @@ RequestCost EstimateCost(const v1::SimulateRequest& request) {
 
   cost.response_bytes = Bytes(kFixedResponseBytes + numbers * kJsonBytesPerNumber +
                               report_times * 40.0 * kJsonBytesPerNumber);
-  cost.working_bytes = Bytes(per_run * kCoreBytesPerSample + numbers * kMessageBytesPerNumber +
-                             kJsonGrowth * cost.response_bytes);
+  const double smoother_bytes = smoothed && reports ? kSmootherLinearisationBytesPerSample : 0.0;
+  cost.working_bytes =
+      Bytes(per_run * (kCoreBytesPerSample + smoother_bytes) + numbers * kMessageBytesPerNumber +
+            kJsonGrowth * cost.response_bytes);
   return cost;
 }
 

@@ -28,7 +28,10 @@ struct RequestCost {
 
 RequestCost EstimateCost(const v1::FitRequest& request);
 // The same for `samples` samples in all (e.g. sized from a request's bytes before it is decoded).
-RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool include_residuals);
+// largest_track: the samples of the largest track (unset: all of them), which bounds the RTS
+// propagation's memory.
+RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool include_residuals,
+                            std::optional<double> largest_track = std::nullopt);
 // Of a request that ValidateSimulateRequest accepts; zero fields take their defaults.
 RequestCost EstimateCost(const v1::SimulateRequest& request);
 

@@ -95,5 +95,34 @@ TEST(RequestCost, GrowsWithEveryFactorOfTheWork) {
             EstimateFitCost(1e5, v1::FitOptions(), false).response_bytes + 1e5 * 3 * 8);
 }
 
+// The reported uncertainty's work (fit.h "Uncertainty"): none for the default (undeclared)
+// smoothed tracks, a pass for raw plots, the propagation through a declared smoother; the RTS
+// one holds memory per sample of its track, so a long declared RTS track meets the memory cap.
+TEST(RequestCost, TheUncertaintysWorkIsCounted) {
+  v1::FitOptions raw, forward, rts;
+  raw.set_input(v1::RAW);
+  forward.set_tracks_smoothed_by(v1::SMOOTHER_FORWARD_FILTER);
+  forward.mutable_noise()->set_sigma_range_m(50);
+  forward.mutable_noise()->set_sigma_sin_phi_b(0.002);
+  forward.mutable_noise()->set_sigma_sin_phi_h(0.002);
+  rts = forward;
+  rts.set_tracks_smoothed_by(v1::SMOOTHER_RTS);
+  const RequestCost undeclared = EstimateFitCost(1e5, v1::FitOptions(), false);
+  EXPECT_GT(EstimateFitCost(1e5, raw, false).cpu_s, undeclared.cpu_s);
+  EXPECT_GT(EstimateFitCost(1e5, forward, false).cpu_s, 2 * undeclared.cpu_s);
+  EXPECT_GT(EstimateFitCost(1e5, rts, false).cpu_s, 2 * EstimateFitCost(1e5, forward, false).cpu_s);
+  EXPECT_EQ(Refusal(EstimateFitCost(1e6, forward, false)), "");
+  const std::string memory = Refusal(EstimateFitCost(1e6, rts, false, 1e6));
+  EXPECT_NE(memory.find("--max-request-memory-bytes"), std::string::npos) << memory;
+  // Spread over 100 tracks, the same samples fit.
+  EXPECT_EQ(Refusal(EstimateFitCost(1e6, rts, false, 1e4)).find("memory"), std::string::npos);
+
+  // Simulate's RTS runs keep the smoother's linearisation of each target's pass.
+  v1::SimulateRequest smoothed = PaperScenario(10);
+  const RequestCost filtered = EstimateCost(smoothed);
+  smoothed.set_smoother(v1::RTS_SMOOTHER);
+  EXPECT_GT(EstimateCost(smoothed).working_bytes, filtered.working_bytes);
+}
+
 }  // namespace
 }  // namespace radalign::api

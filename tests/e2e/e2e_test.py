@@ -831,8 +831,9 @@ class CliTest(ServerTestCase):
         with tempfile.TemporaryDirectory(prefix="radalign_e2e_cli_") as tmp:
             long_run = os.path.join(tmp, "simulate.json")
             with open(long_run, "w", encoding="utf-8") as f:  # minutes of Monte Carlo
-                # Under the default cost cap (30 s of CPU estimated), still many seconds.
-                json.dump(paper_simulate_request(runs=1_500, include_tracks=False), f)
+                # Under the default cost cap (30 s of CPU estimated: 25 s with the reported
+                # stddev's prefix sums), still many seconds.
+                json.dump(paper_simulate_request(runs=1_000, include_tracks=False), f)
             for transport in self.transports()[1:]:
                 with self.subTest(transport=transport[0]):
                     self.interrupt_simulate(transport, long_run)
@@ -1187,7 +1188,7 @@ class OverloadTest(unittest.TestCase):
         # the studies' share.
         server = self.start("--workers", "2", "--fit-workers", "1", "--budget-cpu-s", "5",
                             "--max-request-cpu-s", "0")
-        long_study = paper_simulate_request(runs=1_500, include_tracks=False)  # ~25 s estimated
+        long_study = paper_simulate_request(runs=1_500, include_tracks=False)  # ~38 s estimated
         request = json_format.ParseDict(long_study, PB.alignment.SimulateRequest())
         first = server.alignment.Simulate.future(request, timeout=CALL_TIMEOUT_S)
         wait_for_in_flight(server, grpc=1)
