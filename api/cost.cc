@@ -204,9 +204,8 @@ RequestCost EstimateCost(const v1::SimulateRequest& request) {
   cost.response_bytes = Bytes(kFixedResponseBytes + numbers * kJsonBytesPerNumber +
                               report_times * 40.0 * kJsonBytesPerNumber);
   const double smoother_bytes = smoothed && reports ? kSmootherLinearisationBytesPerSample : 0.0;
-  cost.working_bytes =
-      Bytes(per_run * (kCoreBytesPerSample + smoother_bytes) + numbers * kMessageBytesPerNumber +
-            kJsonGrowth * cost.response_bytes);
+  cost.working_bytes = Bytes(per_run * (kCoreBytesPerSample + smoother_bytes) +
+                             numbers * kMessageBytesPerNumber + kJsonGrowth * cost.response_bytes);
   return cost;
 }
 

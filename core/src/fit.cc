@@ -166,7 +166,7 @@ Status CheckStamps(std::span<const Track> tracks, const FitOptions& options) {
 // it assumed independent isotropic residuals, and is replaced (fit.h "Uncertainty").
 StatusOr<FitSummary> WithUncertainty(const Orientation& nominal, std::span<const FitTrack> rows,
                                      const FitOptions& options, StatusOr<FitSummary> fit) {
-  if (!fit.ok()) return fit;
+  if (!fit.ok() || fit->uncertainty != UncertaintyMethod::kNone) return fit;  // the route's own
   if (fit->measurement_space) {
     fit->uncertainty = options.samples == SampleOrigin::kRaw ? UncertaintyMethod::kFisherInformation
                                                              : UncertaintyMethod::kNone;
@@ -183,10 +183,10 @@ StatusOr<FitSummary> WithUncertainty(const Orientation& nominal, std::span<const
   });
 }
 
-// Whether the uncertainty walks the samples (else it is known to be none without them).
-bool UncertaintyNeedsSamples(const FitOptions& options) {
-  return !options.noise && (options.samples == SampleOrigin::kRaw ||
-                            (Declared(options.samples) && options.smoother_noise.has_value()));
+// Whether the paper's route leaves the uncertainty to a walk of the rows (a declared smoother's
+// propagation); the route makes the raw plots' sandwich itself.
+bool UncertaintyNeedsRows(const FitOptions& options) {
+  return Declared(options.samples) && options.smoother_noise.has_value();
 }
 
 }  // namespace
@@ -229,8 +229,8 @@ StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrackCol
     if (Status s = CheckStamps(tracks, options); !s.ok()) return s;
     StatusOr<FitSummary> fit =
         Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
-    // Rows only when the uncertainty walks the samples: the paper's default request does not.
-    if (!fit.ok() || !UncertaintyNeedsSamples(options)) {
+    // Rows only for a declared smoother's propagation.
+    if (!fit.ok() || !UncertaintyNeedsRows(options)) {
       return WithUncertainty(nominal, {}, options, std::move(fit));
     }
     const std::vector<FitTrack> rows = Rows(tracks);

@@ -1,6 +1,8 @@
 // The paper's route of core::Fit: one pass checks, converts and reduces each sample (SSE2 lanes),
 // SolveReduced, then the RMS after from each track's moments (or sample by sample), and with the
 // parameters named the extended report around it (fit.h).
+#include <Eigen/Cholesky>
+#include <array>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -124,6 +126,28 @@ Status AddExtendedReport(std::span<const Track> tracks, const FitOptions& option
   return Status::Ok();
 }
 
+// The sandwich's meat at the estimate for raw plots (fit.h "Uncertainty"): sum s s^T with the
+// score s_i = (dW_i a)^T (W a - b), W = A^T(corrected), in one pass that reads either layout.
+template <class Track>
+Mat3 SandwichMeat(std::span<const Track> tracks, const Orientation& corrected,
+                  const StopRequested* stop) {
+  const Mat3 w = SiteToAntenna(corrected).transpose();
+  const std::array<Mat3, 3> d = SiteToAntennaDerivatives(corrected);
+  const Mat3 dw0 = d[0].transpose(), dw1 = d[1].transpose(), dw2 = d[2].transpose();
+  Mat3 meat = Mat3::Zero();
+  for (const Track& t : tracks) {
+    PollStop(stop);
+    for (std::size_t k = 0; k < Samples(t); ++k) {
+      PollStop(stop, k);
+      const Vec3 a = BiconicToAntenna(RadarAt(t, k));
+      const Vec3 r = w * a - ReferenceAt(t, k);
+      const Vec3 score((dw0 * a).dot(r), (dw1 * a).dot(r), (dw2 * a).dot(r));
+      meat.noalias() += score * score.transpose();
+    }
+  }
+  return meat;
+}
+
 // Each track's checked reduction about the nominal into per_track, their sum into *total.
 template <class Track>
 Status ReduceTracks(std::span<const Track> tracks, const Mat3& w_nominal, const StopRequested* stop,
@@ -186,7 +210,15 @@ StatusOr<FitSummary> FitPaperTracks(const Orientation& nominal, std::span<const 
   out.rms_after_m = Rms(after_total, n);
   out.cost_after = after_total;
   out.normal_matrix = NormalMatrix(nominal, bias, reduction.scatter);
-  const Mat3 covariance = GaussNewtonCovariance(out.normal_matrix, after_total, out.samples);
+  // Raw plots: the sandwich; otherwise Fit replaces or clears this (fit.cc WithUncertainty).
+  Mat3 covariance = GaussNewtonCovariance(out.normal_matrix, after_total, out.samples);
+  if (options.samples == SampleOrigin::kRaw && 3 * out.samples > 3) {
+    const double residuals = 3.0 * n;
+    const Mat3 n_inverse = out.normal_matrix.ldlt().solve(Mat3::Identity());
+    covariance = n_inverse * SandwichMeat(tracks, out.corrected, stop) * n_inverse *
+                 (residuals / (residuals - 3.0));
+    out.uncertainty = UncertaintyMethod::kSandwich;
+  }
   out.covariance = covariance;
   out.value.head<3>() = bias;
   out.stddev.head<3>() = covariance.diagonal().cwiseMax(0.0).cwiseSqrt();
