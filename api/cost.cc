@@ -136,14 +136,17 @@ RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool 
   cost.work_items = static_cast<std::int64_t>(std::min(samples, 9e18));
   const core::FitOptions fit = internal::ToCore(options);
   const bool extended = fit.ReportsExtended();
-  // The uncertainty's own pass, on core's copy of the samples (fit.cc WithUncertainty).
+  // The uncertainty's own pass (fit.cc WithUncertainty).
   double uncertainty_s = 0.0, uncertainty_bytes = 0.0;
   if (!fit.noise && (fit.samples == core::SampleOrigin::kRaw || fit.smoother_noise)) {
     uncertainty_s = fit.samples == core::SampleOrigin::kRaw ? kSandwichPerSample_s
                     : fit.samples == core::SampleOrigin::kRtsSmoother
                         ? kRtsPropagationPerSample_s
                         : kForwardPropagationPerSample_s;
-    if (!extended) uncertainty_bytes = samples * kExtendedCopyBytesPerSample;
+    // The paper's route makes the sandwich in place; a declared smoother walks core's rows.
+    if (!extended && fit.samples != core::SampleOrigin::kRaw) {
+      uncertainty_bytes = samples * kExtendedCopyBytesPerSample;
+    }
     if (fit.samples == core::SampleOrigin::kRtsSmoother) {
       uncertainty_bytes += largest_track.value_or(samples) * kRtsPropagationBytesPerSample;
     }
