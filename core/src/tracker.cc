@@ -178,9 +178,12 @@ Eigen::Matrix<double, 6, 6> PredictJacobian(const TrackState& x, double dt_s) {
   return PredictWithJacobian(x, dt_s, &unused);
 }
 
-Status RunFilter(const std::vector<double>& time_s, const std::vector<Biconic>& measured,
-                 const TrackerOptions& options,
-                 const std::function<void(const FilterStep&)>& visit) {
+namespace {
+
+// The forward pass, handing each step to `visit` (inlined for the pass that keeps them all).
+template <class Visit>
+Status FilterSteps(const std::vector<double>& time_s, const std::vector<Biconic>& measured,
+                   const TrackerOptions& options, Visit&& visit) {
   if (Status s = CheckOptions(options); !s.ok()) return s;
   if (Status s = CheckSamples(time_s, measured); !s.ok()) return s;
 
@@ -249,6 +252,14 @@ Status RunFilter(const std::vector<double>& time_s, const std::vector<Biconic>& 
   return Status::Ok();
 }
 
+}  // namespace
+
+Status RunFilter(const std::vector<double>& time_s, const std::vector<Biconic>& measured,
+                 const TrackerOptions& options,
+                 const std::function<void(const FilterStep&)>& visit) {
+  return FilterSteps(time_s, measured, options, visit);
+}
+
 StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
                                const std::vector<Biconic>& measured,
                                const TrackerOptions& options) {
@@ -259,7 +270,7 @@ StatusOr<FilterPass> RunFilter(const std::vector<double>& time_s,
   pass.predicted.reserve(steps);
   pass.predicted_cov.reserve(steps);
   pass.transition.reserve(steps);
-  const Status s = RunFilter(time_s, measured, options, [&pass](const FilterStep& step) {
+  const Status s = FilterSteps(time_s, measured, options, [&pass](const FilterStep& step) {
     pass.filtered.push_back(step.filtered);
     pass.filtered_cov.push_back(step.filtered_cov);
     pass.predicted.push_back(step.predicted);
