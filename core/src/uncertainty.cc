@@ -362,15 +362,18 @@ void PaperUncertaintySums::AddFiltered(std::size_t i, const FilterPass& pass, st
   const Biconic z{x[0], x[2], x[4]};
   const Vec3 a = BiconicToAntenna(z);
   const Mat3 d = AntennaBySample(z, 0.0, 1.0);
-  Eigen::Matrix<double, 9, 6> lambda = Eigen::Matrix<double, 9, 6>::Zero();  // kron(a, D H)
-  for (int p = 0; p < 3; ++p) {
-    for (int c = 0; c < 3; ++c) lambda.block<3, 1>(3 * p, 2 * c) = a[p] * d.col(c);
-  }
+  // Lambda = kron(a, D H) touches only the positions (states 0, 2, 4): kept as kron(a, D), 9 x 3.
+  Eigen::Matrix<double, 9, 3> lambda;
+  for (int p = 0; p < 3; ++p) lambda.middleRows<3>(3 * p) = a[p] * d;
   const Mat6& cov = pass.filtered_cov[j];
-  const Eigen::Matrix<double, 9, 6> lambda_p = lambda * cov;
+  Eigen::Matrix<double, 3, 6> cov_rows;  // P's position rows
+  for (int c = 0; c < 3; ++c) cov_rows.row(c) = cov.row(2 * c);
+  const Eigen::Matrix<double, 9, 6> lambda_p = lambda * cov_rows;  // Lambda P
+  Eigen::Matrix<double, 9, 3> lambda_p_pos;                        // Lambda P H^T
+  for (int c = 0; c < 3; ++c) lambda_p_pos.col(c) = lambda_p.col(2 * c);
   S& s = s_[i];
   if (j == 0) {
-    v_.noalias() += lambda_p * lambda.transpose();
+    v_.noalias() += lambda_p_pos * lambda.transpose();
     s = lambda_p;
     return;
   }
@@ -381,8 +384,10 @@ void PaperUncertaintySums::AddFiltered(std::size_t i, const FilterPass& pass, st
   Mat6 i_kh = Mat6::Identity();
   for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= cov.col(2 * c) / variance[c];
   const S carried = s * (i_kh * pass.transition[j]).transpose();
-  const Eigen::Matrix<double, 9, 9> cross = carried * lambda.transpose();
-  v_.noalias() += cross + cross.transpose() + lambda_p * lambda.transpose();
+  Eigen::Matrix<double, 9, 3> carried_pos;
+  for (int c = 0; c < 3; ++c) carried_pos.col(c) = carried.col(2 * c);
+  const Eigen::Matrix<double, 9, 9> cross = carried_pos * lambda.transpose();
+  v_.noalias() += cross + cross.transpose() + lambda_p_pos * lambda.transpose();
   s = carried + lambda_p;
 }
 
