@@ -10,9 +10,9 @@
 //     (the HTTP adapter adds those, as they follow from the bytes: service/handlers.cc).
 //   The reported uncertainty (fit.h "Uncertainty") was measured later, as ratios on
 //     `radalign simulate --local --threads 1` and bench_core's BM_FitUncertainty against the
-//     same build without it, and scaled onto the figures here: a paper Simulate run 4.9 -> 7.8 ms
-//     (forward filter), 40 -> 95 ms (RTS), 2.3 -> 2.9 ms (raw); a Fit 17 ns a sample, with the
-//     sandwich 57 ns, the forward filter's propagation 1.3 us, the RTS smoother's 2.7-5 us.
+//     same build without it, and scaled onto the figures here: a paper Simulate run 5.2 -> 7.8 ms
+//     (forward filter), 41 -> 77 ms (RTS), 1.7 -> 2.0 ms (raw); a Fit 8-17 ns a sample, with the
+//     sandwich 25-33 ns, the forward filter's propagation 1.2 us, the RTS smoother's 2.6-5.3 us.
 //   Simulate: the paper scenario (4 targets x 1,000 samples, 20 report times): 16 ms a run with
 //     the forward filter, 123 ms with the RTS smoother; LM on raw plots with a noise model and 10
 //     report times 42 ms; {"randomTargets":2,"rateHz":2000} (400,000 samples a run) 4.2 s, 48 MB
