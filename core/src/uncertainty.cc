@@ -285,7 +285,7 @@ Status CheckSmootherStamps(std::span<const double> time_s, std::size_t samples, 
                                     .sample = k,
                                     .field = SampleField::kTime,
                                     .fault = SampleFault::kNotIncreasing},
-                                   "not after the previous stamp");
+                                   "not after the previous stamp (the declared smoother runs in time order)");
     }
   }
   return Status::Ok();
