@@ -281,11 +281,12 @@ Status CheckSmootherStamps(std::span<const double> time_s, std::size_t samples, 
                                    "non-finite");
     }
     if (k > 0 && !(time_s[k] > time_s[k - 1])) {
-      return Status::InvalidSample({.track = track,
-                                    .sample = k,
-                                    .field = SampleField::kTime,
-                                    .fault = SampleFault::kNotIncreasing},
-                                   "not after the previous stamp (the declared smoother runs in time order)");
+      return Status::InvalidSample(
+          {.track = track,
+           .sample = k,
+           .field = SampleField::kTime,
+           .fault = SampleFault::kNotIncreasing},
+          "not after the previous stamp (the declared smoother runs in time order)");
     }
   }
   return Status::Ok();

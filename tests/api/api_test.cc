@@ -1165,7 +1165,9 @@ TEST(ApiUncertainty, DeclaredSmootherNeedsIncreasingStampsNamingTheTrack) {
   response = Fit(repeated);
   ASSERT_FALSE(response.ok());
   EXPECT_EQ(response.error().code, ErrorCode::kInvalidArgument);
-  EXPECT_EQ(response.error().message, "tracks[2].time_s[3]: not after the previous stamp (the declared smoother runs in time order)");
+  EXPECT_EQ(response.error().message,
+            "tracks[2].time_s[3]: not after the previous stamp (the declared smoother runs in time "
+            "order)");
 }
 
 // Simulate's fit_request says how its tracks were made, so that fitting it reports the stddev
