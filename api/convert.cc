@@ -204,6 +204,12 @@ void ToProto(const core::Orientation& o, v1::Orientation* out) {
   out->set_epsilon_a_rad(o.epsilon_a_rad);
 }
 
+void ToProto(const core::AngleBias& fractions, v1::AngleFractions* out) {
+  out->set_epsilon(fractions[0]);
+  out->set_tau(fractions[1]);
+  out->set_beta_a(fractions[2]);
+}
+
 void ToProto(const core::AngleBias& b, v1::Bias* out) {
   out->set_epsilon_rad(b[0]);
   out->set_tau_rad(b[1]);

@@ -46,6 +46,7 @@ core::FitTrack ToCore(const v1::Track& t);
 
 void ToProto(const core::Orientation& o, v1::Orientation* out);
 void ToProto(const core::AngleBias& b, v1::Bias* out);
+void ToProto(const core::AngleBias& fractions, v1::AngleFractions* out);
 void ToProto(const core::Vec3& v, v1::SiteVector* out);
 void ToProto(const core::FitTrack& t, v1::Track* out);
 void ToProto(const core::TrackResidual& t, v1::TrackResidual* track);

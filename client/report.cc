@@ -180,9 +180,8 @@ void WriteCoverage(const v1::SimulateResponse& response, std::ostream& out) {
   out << "Coverage of the reported stddev, % of runs within 1 and 2 of it (honest: 68, 95):\n";
   out << Format("%8s | %9s %9s %9s | %9s %9s %9s\n", "time_s", "1s_eps", "1s_tau", "1s_beta",
                 "2s_eps", "2s_tau", "2s_beta");
-  const auto percent = [](const v1::Bias& b) {
-    return Format("%9.1f %9.1f %9.1f", 100.0 * b.epsilon_rad(), 100.0 * b.tau_rad(),
-                  100.0 * b.beta_a_rad());
+  const auto percent = [](const v1::AngleFractions& f) {
+    return Format("%9.1f %9.1f %9.1f", 100.0 * f.epsilon(), 100.0 * f.tau(), 100.0 * f.beta_a());
   };
   for (const auto& p : response.rms_vs_time()) {
     out << Format("%8.2f | %s | %s\n", p.time_s(), percent(p.coverage_1sigma()).c_str(),
@@ -301,8 +300,8 @@ std::optional<std::string> WriteFigureCsv(const v1::SimulateResponse& response,
           "reported_eps_arcsec,reported_tau_arcsec,reported_beta_arcsec,coverage1_eps,"
           "coverage1_tau,coverage1_beta,coverage2_eps,coverage2_tau,coverage2_beta\n";
   for (const auto& p : response.rms_vs_time()) {
-    const v1::Bias& c1 = p.coverage_1sigma();
-    const v1::Bias& c2 = p.coverage_2sigma();
+    const v1::AngleFractions& c1 = p.coverage_1sigma();
+    const v1::AngleFractions& c2 = p.coverage_2sigma();
     const double cells[] = {Arcsec(p.rms_error().epsilon_rad()),
                             Arcsec(p.rms_error().tau_rad()),
                             Arcsec(p.rms_error().beta_a_rad()),
@@ -315,12 +314,12 @@ std::optional<std::string> WriteFigureCsv(const v1::SimulateResponse& response,
                             Arcsec(p.mean_reported_stddev().epsilon_rad()),
                             Arcsec(p.mean_reported_stddev().tau_rad()),
                             Arcsec(p.mean_reported_stddev().beta_a_rad()),
-                            c1.epsilon_rad(),
-                            c1.tau_rad(),
-                            c1.beta_a_rad(),
-                            c2.epsilon_rad(),
-                            c2.tau_rad(),
-                            c2.beta_a_rad()};
+                            c1.epsilon(),
+                            c1.tau(),
+                            c1.beta_a(),
+                            c2.epsilon(),
+                            c2.tau(),
+                            c2.beta_a()};
     fig4 << Cell(p.time_s()) << ',' << p.samples();
     for (double c : cells) fig4 << ',' << Cell(c);
     fig4 << '\n';

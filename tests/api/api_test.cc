@@ -610,6 +610,13 @@ void ExpectSameBias(const v1::Bias& proto, const core::AngleBias& core, const st
   EXPECT_EQ(proto.beta_a_rad(), core[2]) << what;
 }
 
+void ExpectSameFractions(const v1::AngleFractions& proto, const core::AngleBias& core,
+                         const std::string& what) {
+  EXPECT_EQ(proto.epsilon(), core[0]) << what;
+  EXPECT_EQ(proto.tau(), core[1]) << what;
+  EXPECT_EQ(proto.beta_a(), core[2]) << what;
+}
+
 // The method by name, and the stddev where there is one: none is no bias_stddev, not zeros.
 void ExpectSameUncertainty(const v1::FitResponse& r, const core::FitSummary& s) {
   const bool none = s.uncertainty == core::UncertaintyMethod::kNone;
@@ -923,7 +930,7 @@ TEST(ApiExtended, SimulateReportsEveryEstimatedParameter) {
     }
     EXPECT_EQ(got.parameters(1).rms_error(), got.rms_error().tau_rad());
     ExpectSameBias(got.mean_reported_stddev(), want.mean_reported_stddev, "mean_reported_stddev");
-    ExpectSameBias(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
+    ExpectSameFractions(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
   }
   // The paper's request has no per-parameter statistics.
   const auto paper = Simulate(SmallSimulateRequest());
@@ -975,8 +982,8 @@ TEST(ApiConversion, SimulateMatchesCore) {
     // The runs declare their forward filter, so each fit reports a propagated stddev.
     ASSERT_TRUE(got.has_mean_reported_stddev());
     ExpectSameBias(got.mean_reported_stddev(), want.mean_reported_stddev, "mean_reported_stddev");
-    ExpectSameBias(got.coverage_1sigma(), want.coverage_1sigma, "coverage_1sigma");
-    ExpectSameBias(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
+    ExpectSameFractions(got.coverage_1sigma(), want.coverage_1sigma, "coverage_1sigma");
+    ExpectSameFractions(got.coverage_2sigma(), want.coverage_2sigma, "coverage_2sigma");
     EXPECT_GT(got.mean_reported_stddev().tau_rad(), 0.0);
   }
 
