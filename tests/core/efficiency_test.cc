@@ -18,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "common/paper_scenario.h"
 #include "radalign/core/bias_model.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/monte_carlo.h"
@@ -32,7 +33,6 @@ constexpr int kEfficiencyRuns = 2000;  // RMS sampling error about 1/sqrt(2 N) =
 // so it runs twice as long (1.1% per RMS).
 constexpr int kExtendedRuns = 4000;
 constexpr int kRobustRuns = 400;
-constexpr std::uint64_t kTargetSeed = 1;  // the paper preset's targets
 constexpr std::uint64_t kEfficiencySeed = 20240601;
 constexpr std::uint64_t kRobustSeed = 20240602;
 constexpr double kMinEfficiencyRatio = 0.95;  // RMS / CRLB
@@ -44,16 +44,7 @@ constexpr double kPlainMinRatio = 3.0;   // the squared loss's RMS / clean CRLB:
 
 const MeasurementNoise kNoise;  // the spec's defaults: 50 m, 0.002, 0.002
 
-Scenario PaperScenario() {
-  Scenario s;
-  s.nominal = {0.0, 0.0, 30 * kRadPerDeg, 15 * kRadPerDeg};
-  s.true_bias = AngleBias(100.152, -50.565, -415.685) / kArcsecPerRad;
-  s.duration_s = 100.0;
-  s.rate_hz = 10.0;
-  s.noise = kNoise;
-  s.targets = DrawTargets(4, s.nominal, s.duration_s, kTargetSeed);
-  return s;
-}
+using testing::PaperScenario;
 
 MonteCarloOptions MaximumLikelihood(std::vector<Parameter> parameters, int runs,
                                     std::uint64_t seed) {

@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <string>
 
+#include "common/paper_scenario.h"
 #include "radalign/core/fit.h"
 #include "radalign/core/monte_carlo.h"
 #include "radalign/core/scenario.h"
@@ -21,21 +22,12 @@ namespace radalign::core {
 namespace {
 
 constexpr int kRuns = 400;
-constexpr std::uint64_t kTargetSeed = 1;  // the paper preset's targets
 constexpr std::uint64_t kRunSeed = 20261217;
 constexpr double kMinRatio = 0.85;  // mean reported stddev / RMS error
 constexpr double kMaxRatio = 1.15;
 constexpr double kCoverageStandardErrors = 3.0;
 
-Scenario PaperScenario() {
-  Scenario s;
-  s.nominal = {0.0, 0.0, 30 * kRadPerDeg, 15 * kRadPerDeg};
-  s.true_bias = AngleBias(100.152, -50.565, -415.685) / kArcsecPerRad;
-  s.duration_s = 100.0;
-  s.rate_hz = 10.0;
-  s.targets = DrawTargets(4, s.nominal, s.duration_s, kTargetSeed);
-  return s;
-}
+using testing::PaperScenario;
 
 void ExpectCoverage(double got, double p, const std::string& what) {
   const double standard_error = std::sqrt(p * (1.0 - p) / kRuns);
