@@ -5,14 +5,16 @@
 //   e_j = A_j e_{j-1} + K_j w_j - (I - K_j H) v_j,   A_j = (I - K_j H) F_j,
 // with w_j the plot's noise (covariance R) and v_j the process noise (Q_j), and the RTS smoother's
 //   e^s_j = (I - C_j F_{j+1}) e_j + C_j e^s_{j+1} + C_j v_{j+1}.
-// The fit moves by y = sum_j L_j e^s_j (L_j = B_j H, B_j = w_j J_j^T dr_j/ds_j), so one forward
-// sweep folds the smoother into coefficients E_j of the filter's errors, one backward (adjoint)
-// sweep folds the filter into coefficients of w_j and v_j, and Cov(y) is their sum of squares:
-// O(n) 6 x 6 products a track. The filter's gains are not on the wire; they are rebuilt by
-// running the declared filter over the track itself (its covariance recursion depends on the data
-// only through the Jacobians, evaluated here at the smoothed trajectory instead of at the
-// filter's own estimates, a second-order difference), after a virtual plot one step before the
-// first sample, which stands for the plot that the real filter's two-point start consumed.
+// The fit moves by y = sum_j L_j e^s_j (L_j = B_j H, B_j = w_j J_j^T dr_j/ds_j). For the forward
+// filter (e^s = e) one sweep forwards carries Var(y) and Cov(y, e_j) (PropagateForward); for the
+// smoother one sweep forwards folds it into coefficients E_j of the filter's errors, one backward
+// (adjoint) sweep folds the filter into coefficients of w_j and v_j, and Cov(y) is their sum of
+// squares (RtsPropagation). Both are O(n) 6 x 6 products a track. The filter's gains are not on the
+// wire; they are rebuilt by running the declared filter over the track itself (its covariance
+// recursion depends on the data only through the Jacobians, evaluated here at the smoothed
+// trajectory instead of at the filter's own estimates, a second-order difference), after a virtual
+// plot one step before the first sample, which stands for the plot that the real filter's two-point
+// start consumed.
 #include "uncertainty.h"
 
 #include <Eigen/Cholesky>
@@ -106,6 +108,20 @@ Eigen::Matrix3d PlotCovariance(const MeasurementNoise& noise) {
   return sigma.array().square().matrix().asDiagonal();
 }
 
+// The optimal gain from the updated covariance, K = P_j|j H^T R^-1 (H picks R, u, v).
+Gain OptimalGain(const Mat6& filtered_cov, const Eigen::Matrix3d& plot_covariance) {
+  Gain k;
+  for (int c = 0; c < 3; ++c) k.col(c) = filtered_cov.col(2 * c) / plot_covariance(c, c);
+  return k;
+}
+
+// I - K H: what the update leaves of the predicted error.
+Mat6 UpdateRest(const Gain& k) {
+  Mat6 i_kh = Mat6::Identity();
+  for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= k.col(c);
+  return i_kh;
+}
+
 // The plots the declared filter is rebuilt on: the track's samples after a virtual plot one step
 // before the first (>= 2 samples).
 void RebuildPlots(const FitTrack& t, std::vector<double>* time, std::vector<Biconic>* plots) {
@@ -151,8 +167,7 @@ std::optional<ParameterMatrix> PropagateForward(SampleLinearisation* lin, const 
       s = l_p;
       return;
     }
-    Mat6 i_kh = Mat6::Identity();
-    for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= step.filtered_cov.col(2 * c) / r_meas(c, c);
+    const Mat6 i_kh = UpdateRest(OptimalGain(step.filtered_cov, r_meas));
     const Coefficient x = s * (i_kh * step.transition).transpose();
     const ParameterMatrix cross = x * l.transpose();
     var.noalias() += cross + cross.transpose() + l_p * l.transpose();
@@ -189,7 +204,7 @@ RtsPropagation::RtsPropagation(const FilterPass& pass, const MeasurementNoise& n
     const Mat6& f = pass.transition[j];
     const Eigen::Matrix<double, 3, 6> hp = h * p_pred;
     gain_[j] = (hp * h.transpose() + plot_covariance_).ldlt().solve(hp).transpose();
-    transition_[j] = (Mat6::Identity() - gain_[j] * h) * f;
+    transition_[j] = UpdateRest(gain_[j]) * f;
     // C_{j-1} = P_{j-1|j-1} F_j^T P_{j|j-1}^-1, and what the smoother leaves of e_{j-1}.
     smoother_gain_[j - 1] = p_pred.ldlt().solve(f * pass.filtered_cov[j - 1]).transpose();
     smoother_rest_[j - 1] = Mat6::Identity() - smoother_gain_[j - 1] * f;
@@ -224,9 +239,7 @@ ParameterMatrix RtsPropagation::Covariance(std::span<const Influence> b) const {
     const Eigen::Matrix<double, Eigen::Dynamic, 3, 0, kParameterCount, 3> on_plot =
         lambda * gain_[j];
     cov.noalias() += on_plot * plot_covariance_ * on_plot.transpose();
-    Mat6 i_kh = Mat6::Identity();
-    for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= gain_[j].col(c);
-    const Coefficient on_process = carried[j - 1] - lambda * i_kh;
+    const Coefficient on_process = carried[j - 1] - lambda * UpdateRest(gain_[j]);
     cov.noalias() += on_process * process_[j] * on_process.transpose();
   }
 }
@@ -378,12 +391,8 @@ void PaperUncertaintySums::AddFiltered(std::size_t i, const FilterPass& pass, st
     s = lambda_p;
     return;
   }
-  // A_j = (I - K H) F with the optimal gain K = P_j|j H^T R^-1.
-  const Eigen::Vector3d variance(noise.sigma_range_m * noise.sigma_range_m,
-                                 noise.sigma_sin_phi_b * noise.sigma_sin_phi_b,
-                                 noise.sigma_sin_phi_h * noise.sigma_sin_phi_h);
-  Mat6 i_kh = Mat6::Identity();
-  for (int c = 0; c < 3; ++c) i_kh.col(2 * c) -= cov.col(2 * c) / variance[c];
+  // A_j = (I - K H) F.
+  const Mat6 i_kh = UpdateRest(OptimalGain(cov, PlotCovariance(noise)));
   const S carried = s * (i_kh * pass.transition[j]).transpose();
   Eigen::Matrix<double, 9, 3> carried_pos;
   for (int c = 0; c < 3; ++c) carried_pos.col(c) = carried.col(2 * c);
