@@ -115,10 +115,6 @@ constexpr std::string_view kWarningNotComputable =
     "that starts at the edge of the biconic domain, where the declared smoother cannot be "
     "rebuilt, or no more residuals than estimated parameters)";
 
-bool Declared(core::SampleOrigin s) {
-  return s == core::SampleOrigin::kForwardFilter || s == core::SampleOrigin::kRtsSmoother;
-}
-
 // The schema's numbers are core's (UNCERTAINTY_NONE = kNone = 0).
 static_assert(v1::UNCERTAINTY_NONE == static_cast<int>(core::UncertaintyMethod::kNone));
 static_assert(v1::FISHER_INFORMATION ==
@@ -137,7 +133,7 @@ v1::UncertaintyMethod MethodOf(core::UncertaintyMethod m) {
 std::string_view NoUncertaintyWarning(const v1::FitOptions& o) {
   const core::SampleOrigin origin = SampleOrigin(o);
   if (origin == core::SampleOrigin::kUnknownSmoother) return kWarningSmootherUnknown;
-  if (Declared(origin) && !o.has_noise()) return kWarningSmootherWithoutNoise;
+  if (core::DeclaresSmoother(origin) && !o.has_noise()) return kWarningSmootherWithoutNoise;
   return kWarningNotComputable;
 }
 
@@ -153,7 +149,7 @@ core::FitOptions ToCore(const v1::FitOptions& o, bool include_residuals) {
   // A declared smoother keeps the fit in position space: noise is then the raw noise behind it.
   out.samples = SampleOrigin(o);
   if (o.has_noise()) {
-    (Declared(out.samples) ? out.smoother_noise : out.noise) = ToCore(o.noise());
+    (core::DeclaresSmoother(out.samples) ? out.smoother_noise : out.noise) = ToCore(o.noise());
   }
   if (o.process_noise_m2_per_s3() > 0.0) {
     out.smoother_process_noise_m2_per_s3 = o.process_noise_m2_per_s3();

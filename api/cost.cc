@@ -138,7 +138,7 @@ RequestCost EstimateFitCost(double samples, const v1::FitOptions& options, bool 
   const bool extended = fit.ReportsExtended();
   // The uncertainty's own pass (fit.cc WithUncertainty).
   double uncertainty_s = 0.0, uncertainty_bytes = 0.0;
-  if (!fit.noise && (fit.samples == core::SampleOrigin::kRaw || fit.smoother_noise)) {
+  if (!fit.noise && (fit.samples == core::SampleOrigin::kRaw || fit.PropagatesSmootherNoise())) {
     uncertainty_s = fit.samples == core::SampleOrigin::kRaw ? kSandwichPerSample_s
                     : fit.samples == core::SampleOrigin::kRtsSmoother
                         ? kRtsPropagationPerSample_s

@@ -35,18 +35,14 @@ Status CheckNoise(const char* field, const MeasurementNoise& n) {
   return Status::Ok();
 }
 
-bool Declared(SampleOrigin s) {
-  return s == SampleOrigin::kForwardFilter || s == SampleOrigin::kRtsSmoother;
-}
-
 Status CheckSampleOrigin(const FitOptions& o) {
   if (o.smoother_noise) {
-    if (!Declared(o.samples)) {
+    if (!DeclaresSmoother(o.samples)) {
       return Status::InvalidArgument("smoother_noise: only with a declared smoother");
     }
     if (Status s = CheckNoise("smoother_noise", *o.smoother_noise); !s.ok()) return s;
   }
-  if (Declared(o.samples) && o.noise) {
+  if (DeclaresSmoother(o.samples) && o.noise) {
     return Status::InvalidArgument(
         "noise: maximum likelihood weights raw plots; with a declared smoother the raw noise is "
         "smoother_noise");
@@ -154,7 +150,7 @@ StatusOr<FitSummary> Interruptible(Route route) {
 // The declared smoother's stamps, before any work.
 template <class Track>
 Status CheckStamps(std::span<const Track> tracks, const FitOptions& options) {
-  if (!Declared(options.samples) || !options.smoother_noise) return Status::Ok();
+  if (!options.PropagatesSmootherNoise()) return Status::Ok();
   for (std::size_t i = 0; i < tracks.size(); ++i) {
     const std::size_t n = internal::Samples(tracks[i]);
     if (Status s = internal::CheckSmootherStamps(tracks[i].time_s, n, i); !s.ok()) return s;
@@ -181,12 +177,6 @@ StatusOr<FitSummary> WithUncertainty(const Orientation& nominal, std::span<const
         &fit.value());
     return std::move(fit);
   });
-}
-
-// Whether the paper's route leaves the uncertainty to a walk of the rows (a declared smoother's
-// propagation); the route makes the raw plots' sandwich itself.
-bool UncertaintyNeedsRows(const FitOptions& options) {
-  return Declared(options.samples) && options.smoother_noise.has_value();
 }
 
 }  // namespace
@@ -229,8 +219,8 @@ StatusOr<FitSummary> Fit(const Orientation& nominal, std::span<const FitTrackCol
     if (Status s = CheckStamps(tracks, options); !s.ok()) return s;
     StatusOr<FitSummary> fit =
         Interruptible([&] { return internal::FitPaperRoute(nominal, tracks, options); });
-    // Rows only for a declared smoother's propagation.
-    if (!fit.ok() || !UncertaintyNeedsRows(options)) {
+    // Rows only for a declared smoother's propagation: the route makes the sandwich itself.
+    if (!fit.ok() || !options.PropagatesSmootherNoise()) {
       return WithUncertainty(nominal, {}, options, std::move(fit));
     }
     const std::vector<FitTrack> rows = Rows(tracks);

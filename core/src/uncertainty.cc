@@ -308,9 +308,7 @@ Status CheckSmootherStamps(std::span<const double> time_s, std::size_t samples, 
 Uncertainty PositionSpaceUncertainty(const Orientation& nominal, std::span<const FitTrack> tracks,
                                      const Columns& cols, const FullBias& theta,
                                      const FitOptions& options, const LossFunction& loss) {
-  const bool declared = options.samples == SampleOrigin::kForwardFilter ||
-                        options.samples == SampleOrigin::kRtsSmoother;
-  const bool propagate = declared && options.smoother_noise.has_value();
+  const bool propagate = options.PropagatesSmootherNoise();
   if (options.samples != SampleOrigin::kRaw && !propagate) return {};
   const TrackerOptions tracker{.noise = options.smoother_noise.value_or(MeasurementNoise{}),
                                .process_noise_m2_per_s3 = options.smoother_process_noise_m2_per_s3};

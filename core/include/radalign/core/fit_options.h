@@ -33,6 +33,10 @@ enum class SampleOrigin {
   kForwardFilter,    // tracker.h's forward EKF; each track starts at the filter's first estimate
   kRtsSmoother,      // tracker.h's RTS smoother over each track as given
 };
+// kForwardFilter or kRtsSmoother: the samples say which smoother made them.
+inline bool DeclaresSmoother(SampleOrigin s) {
+  return s == SampleOrigin::kForwardFilter || s == SampleOrigin::kRtsSmoother;
+}
 
 struct FitOptions {
   // The parameters to estimate, in any order; empty = the paper's EPSILON, TAU, BETA_A.
@@ -117,6 +121,11 @@ struct FitOptions {
   // The extended model's report (estimates, correlation, observability warnings, outliers) is
   // made unless this is the paper's fit with the parameters left empty.
   bool ReportsExtended() const { return !parameters.empty() || !IsPaperModel(); }
+  // A declared smoother with its raw noise: the stddev is propagated through it (fit.h
+  // "Uncertainty"), which needs every track stamped.
+  bool PropagatesSmootherNoise() const {
+    return DeclaresSmoother(samples) && smoother_noise.has_value();
+  }
 };
 
 }  // namespace radalign::core
